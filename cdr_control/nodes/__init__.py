@@ -1,0 +1,1 @@
+"""ROS 2 nodes: thin wrappers over the algorithm classes (parameters, topics, timers)."""

@@ -1,0 +1,21 @@
+"""The ``yaw_rate_controller`` node (placeholder until its logic lands: it publishes nothing)."""
+
+import sys
+
+from rclpy.node import Node
+
+from cdr_control.nodes._runner import run_node
+
+
+class PlaceholderNode(Node):
+    """Starts, accepts the package's params files, and publishes nothing."""
+
+    def __init__(self) -> None:
+        super().__init__('yaw_rate_controller', allow_undeclared_parameters=True,
+                         automatically_declare_parameters_from_overrides=True)
+        self.get_logger().warning('yaw_rate_controller: not implemented yet; publishing nothing')
+
+
+def main(args=None) -> None:
+    """Run the node until SIGINT or SIGTERM."""
+    sys.exit(run_node(PlaceholderNode, args=args))

@@ -1,0 +1,21 @@
+"""The ``plant`` node (placeholder until its logic lands: it publishes nothing)."""
+
+import sys
+
+from rclpy.node import Node
+
+from cdr_control.nodes._runner import run_node
+
+
+class PlaceholderNode(Node):
+    """Starts, accepts the package's params files, and publishes nothing."""
+
+    def __init__(self) -> None:
+        super().__init__('plant', allow_undeclared_parameters=True,
+                         automatically_declare_parameters_from_overrides=True)
+        self.get_logger().warning('plant: not implemented yet; publishing nothing')
+
+
+def main(args=None) -> None:
+    """Run the node until SIGINT or SIGTERM."""
+    sys.exit(run_node(PlaceholderNode, args=args))

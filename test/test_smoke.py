@@ -1,0 +1,34 @@
+# Copyright 2026 cdr_control maintainers. Apache-2.0.
+"""Start installed executables as processes and stop them with SIGINT / SIGTERM."""
+
+import os
+import signal
+import subprocess
+import time
+
+from conftest import executable
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+EXECUTABLES = ['guidance', 'speed_controller', 'yaw_rate_controller', 'terrain_manager',
+               'plant', 'mavlink_bridge']
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize('name', EXECUTABLES)
+def test_executable_starts_and_stops_cleanly(name, sig, ros_domain):
+    exe = executable(name)
+    params = os.path.join(ROOT, 'config', 'ground.yaml')
+    proc = subprocess.Popen([exe, '--ros-args', '--params-file', params],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        time.sleep(1.5)
+        assert proc.poll() is None, f'{name} exited early:\n{proc.stderr.read()}'
+        proc.send_signal(sig)
+        out, err = proc.communicate(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 0, f'{name} exit {proc.returncode}\n{err}'
+    assert 'Traceback' not in err and 'Traceback' not in out, err
