@@ -1,7 +1,7 @@
 """Setup for the cdr_control ament_python package (the repository root is the package)."""
 
-import os
 from glob import glob
+import os
 
 from setuptools import find_packages, setup
 

@@ -1,4 +1,5 @@
-"""cdr_control: guidance and control for small cross-domain (ground / water) robots.
+"""
+cdr_control: guidance and control for small cross-domain (ground / water) robots.
 
 The algorithm modules (``cdr_control.guidance``, ``cdr_control.control``,
 ``cdr_control.geometry``, ``cdr_control.terrain``, ``cdr_control.mixing``) import no rclpy

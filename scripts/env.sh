@@ -24,9 +24,10 @@ _cdr_log() {
 _cdr_find_python() {
     # Prefer 3.12 (the Jazzy Python on Ubuntu 24.04), then the other supported versions.
     local cand v
-    for cand in python3.12 python3.13 python3.11 python3.10 python3 \
-        "$HOME"/.pyenv/versions/3.12*/bin/python3 "$HOME"/.pyenv/versions/3.13*/bin/python3 \
-        "$HOME"/.pyenv/versions/3.11*/bin/python3 "$HOME"/.pyenv/versions/3.10*/bin/python3; do
+    for cand in python3.12 "$HOME"/.pyenv/versions/3.12*/bin/python3 \
+        python3.13 "$HOME"/.pyenv/versions/3.13*/bin/python3 \
+        python3.11 "$HOME"/.pyenv/versions/3.11*/bin/python3 \
+        python3.10 "$HOME"/.pyenv/versions/3.10*/bin/python3 python3; do
         command -v "$cand" >/dev/null 2>&1 || [ -x "$cand" ] || continue
         v=$("$cand" -c 'import sys; print("%d.%d" % sys.version_info[:2])' 2>/dev/null) || continue
         case "$v" in

@@ -2,7 +2,6 @@
 """Shared test fixtures: the repository root, the install space, an isolated DDS domain."""
 
 import os
-import shutil
 
 import pytest
 
@@ -45,8 +44,3 @@ def ros_domain(monkeypatch):
 def repo_root():
     """Return the repository root (the package source)."""
     return ROOT
-
-
-def which(name):
-    """Return shutil.which(name) (kept here so tests import one helper module)."""
-    return shutil.which(name)

@@ -13,7 +13,8 @@ class StartupError(Exception):
 
 
 def run_node(factory: Callable[[], Node], args: Optional[List[str]] = None) -> int:
-    """Init rclpy, build the node, spin until SIGINT / SIGTERM, clean up, return an exit code.
+    """
+    Init rclpy, build the node, spin until SIGINT / SIGTERM, clean up, return an exit code.
 
     rclpy's default signal handlers turn SIGINT and SIGTERM into a context shutdown, so
     ``rclpy.spin`` ends with ``ExternalShutdownException`` (or ``KeyboardInterrupt``): both are

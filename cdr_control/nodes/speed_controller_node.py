@@ -2,9 +2,8 @@
 
 import sys
 
-from rclpy.node import Node
-
 from cdr_control.nodes._runner import run_node
+from rclpy.node import Node
 
 
 class PlaceholderNode(Node):
