@@ -8,7 +8,7 @@ root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$root"
 # Keep test traffic on this machine and off any robot's DDS domain.
 export ROS_AUTOMATIC_DISCOVERY_RANGE=${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST}
-export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$(( (($$ % 100)) + 100 ))}
+export ROS_DOMAIN_ID=${ROS_DOMAIN_ID:-$(( 30 + $$ % 70 ))}
 export ROS_PYTHON_CHECK_FIELDS=1
 # shellcheck disable=SC1091
 source scripts/env.sh || exit 1

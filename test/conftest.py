@@ -34,7 +34,8 @@ def executable(name):
 @pytest.fixture
 def ros_domain(monkeypatch):
     """Give the test its own ROS_DOMAIN_ID so parallel runs do not talk to each other."""
-    domain = str(1 + (os.getpid() + id(monkeypatch)) % 200)
+    # Linux keeps ids 0-101 clear of the ephemeral ports; 30-99 leaves room for others.
+    domain = str(30 + (os.getpid() + id(monkeypatch)) % 70)
     monkeypatch.setenv('ROS_DOMAIN_ID', domain)
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     return domain
