@@ -25,6 +25,7 @@ request takes effect at once (no dwell): the operator is the authority.
 
 from dataclasses import dataclass
 import math
+import os
 from typing import Dict, Iterable, List, Optional, Sequence, Tuple
 
 import yaml
@@ -544,3 +545,119 @@ class TerrainEstimator:
         self.pending_since = None
         self.last_switch_time = t
         self.switch_count += 1
+
+
+# Params files ------------------------------------------------------------------------------
+
+def default_config_file(name: str) -> str:
+    """
+    Return the path of a config file of the package (``ground.yaml``, ``water.yaml``).
+
+    The ``config/`` folder next to the code wins when it exists (a source tree: the code and
+    its config come from the same place); otherwise the installed
+    ``share/cdr_control/config/<name>`` found through ament_index_python; otherwise the
+    source-tree path (which then does not exist, and loading it says so).
+    """
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    source = os.path.join(here, 'config', name)
+    if os.path.isfile(source):
+        return source
+    try:
+        from ament_index_python.packages import get_package_share_directory
+        share = get_package_share_directory('cdr_control')
+    except Exception:  # noqa: B902 (PackageNotFoundError, no ament index at all)
+        return source
+    installed = os.path.join(share, 'config', name)
+    return installed if os.path.isfile(installed) else source
+
+
+def _flatten(prefix: str, body: dict, out: Dict[str, object], where: str) -> None:
+    for key, value in body.items():
+        if not isinstance(key, str) or not key:
+            raise ValueError(f'{where}: parameter name {key!r} is not a string')
+        name = f'{prefix}{key}'
+        if isinstance(value, dict):
+            _flatten(name + '.', value, out, where)
+            continue
+        if value is None:
+            raise ValueError(f'{where}: parameter {name!r} has no value')
+        if isinstance(value, list):
+            kinds = {bool if isinstance(v, bool) else type(v) for v in value}
+            if len(kinds) > 1 or (kinds and kinds.pop() not in (bool, int, float, str)):
+                raise ValueError(f'{where}: parameter {name!r} = {value!r} mixes types '
+                                 '(a ROS parameter array holds one type)')
+        elif not isinstance(value, (bool, int, float, str)):
+            raise ValueError(f'{where}: parameter {name!r} = {value!r} is not a ROS '
+                             'parameter value')
+        out[name] = value
+
+
+def load_params_file(path: str) -> Dict[str, Dict[str, object]]:
+    """
+    Read a ROS 2 params file into ``{node name: {dotted parameter name: value}}``.
+
+    Parameters
+    ----------
+    path : str
+        The YAML file (``node: ros__parameters: {...}``; nested mappings become dotted
+        names, as ROS does; a ``/**`` section is kept under that key).
+
+    Returns
+    -------
+    dict
+        The flattened sections.
+
+    Raises
+    ------
+    ValueError
+        One line naming the file and the problem (missing, unreadable, not YAML, not a
+        params file, a value that is not a ROS parameter value).
+
+    """
+    try:
+        with open(path) as stream:
+            data = yaml.safe_load(stream)
+    except OSError as exc:
+        raise ValueError(f'{path}: cannot read ({exc.strerror or exc})') from None
+    except yaml.YAMLError as exc:
+        first = str(exc).splitlines()[0] if str(exc) else 'syntax error'
+        raise ValueError(f'{path}: not valid YAML ({first})') from None
+    if not isinstance(data, dict) or not data:
+        raise ValueError(f'{path}: not a ROS 2 params file (expected node: ros__parameters:)')
+    sections: Dict[str, Dict[str, object]] = {}
+    for node, body in data.items():
+        if not isinstance(body, dict) or set(body) != {'ros__parameters'} or \
+                not isinstance(body['ros__parameters'], dict):
+            raise ValueError(f'{path}: section {node!r} must hold only a ros__parameters '
+                             'mapping')
+        flat: Dict[str, object] = {}
+        _flatten('', body['ros__parameters'], flat, f'{path}: {node}')
+        sections[str(node)] = flat
+    return sections
+
+
+def node_section(sections: Dict[str, Dict[str, object]], node: str) -> Dict[str, object]:
+    """
+    Return the parameters a params file gives ``node``: its ``/**`` section, then its own.
+
+    Parameters
+    ----------
+    sections : dict
+        From :func:`load_params_file`.
+    node : str
+        A node name, possibly with a namespace (``/robot/guidance``): the file's section is
+        looked up by the full name without the leading slash, then by the base name.
+
+    Returns
+    -------
+    dict
+        ``{dotted name: value}`` (empty when the file has nothing for the node).
+
+    """
+    out: Dict[str, object] = dict(sections.get('/**', {}))
+    full = node.lstrip('/')
+    base = full.rsplit('/', 1)[-1]
+    for key in (base, full, '/' + full):
+        if key in sections:
+            out.update(sections[key])
+    return out
