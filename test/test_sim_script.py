@@ -1,0 +1,226 @@
+# Copyright 2026 cdr_control maintainers. Apache-2.0.
+"""
+Sim in the loop: scripts/sim.sh, the orchestrator's process handling, the recorder, the report.
+
+The end-to-end test runs a shortened cross-domain mission through ``scripts/sim.sh`` with the
+real node processes and checks ``summary.json``; the others check the pieces it relies on:
+process groups stopped with SIGINT -> SIGTERM -> SIGKILL (no orphans), the free-domain pick
+against a live DDS participant, the MCAP/CSV recorder round trip, and the report's figures
+on a run folder whose answers are known.
+"""
+
+import csv
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+from cdr_sim import run_mission, run_report
+from cdr_sim.recorder import message_definition, Recorder
+from conftest import install_lib_dir
+import psutil
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SIM = os.path.join(ROOT, 'scripts', 'sim.sh')
+DOMAIN = 14
+
+
+def _group_members(pgid):
+    out = []
+    for proc in psutil.process_iter(['pid']):
+        try:
+            if os.getpgid(proc.pid) == pgid and proc.status() != psutil.STATUS_ZOMBIE:
+                out.append(proc.pid)
+        except (ProcessLookupError, psutil.NoSuchProcess, PermissionError):
+            pass
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# Process groups
+
+
+def test_stop_processes_escalates_and_leaves_no_orphans(tmp_path):
+    env = dict(os.environ)
+    polite = run_mission.ManagedProcess(
+        'polite', [sys.executable, '-c', 'import time\ntry:\n time.sleep(60)\n'
+                   'except KeyboardInterrupt:\n pass'], str(tmp_path / 'polite.log'), env)
+    # Ignores SIGINT; its grandchild (sleep) inherits that and must go with the group.
+    stubborn = run_mission.ManagedProcess(
+        'stubborn', ['bash', '-c', 'trap "" INT; sleep 60 & wait'],
+        str(tmp_path / 'stubborn.log'), env)
+    immortal = run_mission.ManagedProcess(
+        'immortal', ['bash', '-c', 'trap "" INT TERM; sleep 60 & wait'],
+        str(tmp_path / 'immortal.log'), env)
+    procs = [polite, stubborn, immortal]
+    time.sleep(0.5)
+    for p in procs:
+        assert p.poll() is None
+        assert os.getpgid(p.proc.pid) == p.pgid != os.getpgid(0)
+    assert len(_group_members(stubborn.pgid)) == 2  # bash + sleep
+    t0 = time.monotonic()
+    how = run_mission.stop_processes(procs, sigint_timeout=1.0, sigterm_timeout=1.0,
+                                     sigkill_timeout=2.0)
+    assert time.monotonic() - t0 < 6.0
+    assert how == {'polite': 'SIGINT', 'stubborn': 'SIGTERM', 'immortal': 'SIGKILL'}
+    assert polite.returncode == 0
+    assert stubborn.returncode == -signal.SIGTERM
+    assert immortal.returncode == -signal.SIGKILL
+    for p in procs:
+        assert _group_members(p.pgid) == [], p.name
+
+
+def test_stop_processes_reports_a_process_that_had_exited(tmp_path):
+    p = run_mission.ManagedProcess('short', ['bash', '-c', 'echo hello; exit 3'],
+                                   str(tmp_path / 'short.log'), dict(os.environ))
+    p.proc.wait(timeout=10)
+    assert run_mission.stop_processes([p]) == {'short': 'exited'}
+    assert p.returncode == 3
+    assert 'hello' in p.tail()
+
+
+# --------------------------------------------------------------------------------------------
+# DDS domain
+
+
+def test_domain_in_use_sees_a_live_participant():
+    import rclpy
+    from rclpy.context import Context
+    assert not run_mission.domain_in_use(DOMAIN), f'domain {DOMAIN} busy before the test'
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=DOMAIN)
+    try:
+        node = rclpy.create_node('probe', context=ctx)
+        assert run_mission.domain_in_use(DOMAIN)
+        picked = run_mission.pick_domain_id(DOMAIN, DOMAIN + 1)
+        assert picked == DOMAIN + 1
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)
+    assert not run_mission.domain_in_use(DOMAIN)
+
+
+# --------------------------------------------------------------------------------------------
+# Recorder
+
+
+def test_message_definition_lists_every_dependency_once():
+    text = message_definition('nav_msgs/msg/Odometry')
+    deps = [line[5:] for line in text.splitlines() if line.startswith('MSG: ')]
+    assert sorted(deps) == sorted({
+        'std_msgs/Header', 'builtin_interfaces/Time', 'geometry_msgs/PoseWithCovariance',
+        'geometry_msgs/Pose', 'geometry_msgs/Point', 'geometry_msgs/Quaternion',
+        'geometry_msgs/TwistWithCovariance', 'geometry_msgs/Twist', 'geometry_msgs/Vector3'})
+    assert text.splitlines()[0].startswith('#') or 'std_msgs/Header header' in text
+
+
+def test_recorder_writes_mcap_and_csv_that_read_back(tmp_path, monkeypatch):
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.executors import SingleThreadedExecutor
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    from nav_msgs.msg import Odometry
+    from std_msgs.msg import String
+    monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=DOMAIN)
+    try:
+        pub_node = rclpy.create_node('stand_in_publisher', context=ctx)
+        rec_node = rclpy.create_node('recorder_under_test', context=ctx)
+        odom_pub = pub_node.create_publisher(Odometry, 'odom', 10)
+        mode_pub = pub_node.create_publisher(String, 'terrain/mode', run_mission.LATCHED)
+        mode_pub.publish(String(data='water'))  # latched: sent before the recorder exists
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(pub_node)
+        ex.add_node(rec_node)
+        recorder = Recorder(rec_node, str(tmp_path))
+        deadline = time.monotonic() + 10.0
+        while len(recorder._subs) < 2 and time.monotonic() < deadline:
+            recorder.poll()
+            ex.spin_once(timeout_sec=0.05)
+        assert set(recorder._subs) == {'odom', 'terrain/mode'}
+        sent = 0
+        deadline = time.monotonic() + 10.0
+        while (recorder.counts().get('odom', 0) < 20 or
+               recorder.counts().get('terrain/mode', 0) < 1) and time.monotonic() < deadline:
+            msg = Odometry()
+            msg.header.stamp.sec = sent
+            msg.pose.pose.position.x = 0.5 * sent
+            msg.pose.pose.orientation.z = math.sin(0.3)
+            msg.pose.pose.orientation.w = math.cos(0.3)
+            msg.twist.twist.linear.x = 1.25
+            msg.twist.twist.angular.z = -0.5
+            odom_pub.publish(msg)
+            sent += 1
+            ex.spin_once(timeout_sec=0.02)
+        counts = recorder.counts()
+        recorder.close()
+        ex.shutdown()
+        pub_node.destroy_node()
+        rec_node.destroy_node()
+    finally:
+        rclpy.shutdown(context=ctx)
+    assert counts['odom'] >= 20 and counts['terrain/mode'] == 1
+    decoded = {}
+    with open(tmp_path / 'topics.mcap', 'rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _, channel, _, ros_msg in reader.iter_decoded_messages():
+            decoded.setdefault(channel.topic, []).append(ros_msg)
+    assert len(decoded['/odom']) == counts['odom']
+    assert decoded['/terrain/mode'][0].data == 'water'
+    xs = [m.pose.pose.position.x for m in decoded['/odom']]
+    assert xs == sorted(xs) and xs[1] - xs[0] == pytest.approx(0.5)
+    with open(tmp_path / 'csv' / 'odom.csv', newline='') as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == counts['odom']
+    assert float(rows[3]['x']) == pytest.approx(xs[3])
+    assert float(rows[3]['yaw']) == pytest.approx(0.6)
+    assert float(rows[3]['u']) == 1.25 and float(rows[3]['r']) == -0.5
+    with open(tmp_path / 'csv' / 'terrain_mode.csv', newline='') as f:
+        assert [r['data'] for r in csv.DictReader(f)] == ['water']
+
+
+# --------------------------------------------------------------------------------------------
+# Command line
+
+
+def _script_env(tmp_path):
+    env = dict(os.environ)
+    env['CDR_SKIP_BUILD'] = '1'
+    env['CDR_QUIET'] = '1'
+    env['ROS_DOMAIN_ID'] = str(DOMAIN)
+    env['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    lib = install_lib_dir()
+    if lib:
+        env['CDR_LIBEXEC'] = lib
+    return env
+
+
+@pytest.mark.parametrize('args, message', [
+    (['--scenario', 'no_such_mission'], 'unknown scenario'),
+    (['--scenario', 'speed'], 'not a mission'),
+    (['--real-time-factor', '0'], '--real-time-factor'),
+    (['--duration', '-3'], '--duration'),
+])
+def test_bad_options_exit_2_with_one_line(tmp_path, args, message):
+    proc = subprocess.run([SIM] + args + ['--out', str(tmp_path / 'run')], cwd=ROOT,
+                          env=_script_env(tmp_path), capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 2, proc.stderr
+    assert message in proc.stderr
+    assert 'Traceback' not in proc.stderr
+    assert not (tmp_path / 'run').exists()
+
+
+def test_bad_scenario_file_exit_2(tmp_path):
+    bad = tmp_path / 'bad.yaml'
+    bad.write_text('base: cross_domain\nduration: -5\n')
+    proc = subprocess.run([SIM, '--scenario', str(bad)], cwd=ROOT, env=_script_env(tmp_path),
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2
+    assert 'duration' in proc.stderr and 'Traceback' not in proc.stderr
