@@ -29,6 +29,10 @@ def ssa(angle: float) -> float:
         The equivalent angle in [-pi, pi). A non-finite input is returned unchanged.
 
     """
+    if -math.pi <= angle < math.pi:
+        # Already in range: returned exactly (the formula below would round values just
+        # under pi, e.g. pi - 4e-16, to -pi, so ssa would not be idempotent).
+        return angle
     if not math.isfinite(angle):
         return angle
     wrapped = (angle + math.pi) % TWO_PI - math.pi
