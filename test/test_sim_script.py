@@ -224,3 +224,79 @@ def test_bad_scenario_file_exit_2(tmp_path):
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 2
     assert 'duration' in proc.stderr and 'Traceback' not in proc.stderr
+
+
+# --------------------------------------------------------------------------------------------
+# Report
+
+
+def _write_csv(path, header, rows):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, 'w', newline='') as f:
+        w = csv.writer(f)
+        w.writerow(header)
+        w.writerows(rows)
+
+
+def test_report_figures_on_a_run_with_known_answers(tmp_path):
+    # 30 s at 10 Hz from sim time 100: on the ground 0.2 m left of the first leg, then (the
+    # plant's truth switches at 110) 0.4 m right of it; the mode follows at 111.5.
+    t_start, t_switch, t_mode = 100.0, 110.0, 111.5
+    ts = [t_start + 0.1 * k for k in range(301)]
+    odom = []
+    for t in ts:
+        y = 0.2 if t < t_switch else -0.4
+        u = 2.0 if t < 112.0 else 0.9                # above the water bound 1.0 for 0.5 s
+        r = 2.0 if abs(t - 125.0) < 1e-6 else 0.1    # one spike over the water bound 1.5
+        odom.append([t, t, 1.0 * (t - t_start), y, 0.0, 0.0, u, 0.0, r])
+    run = tmp_path / 'run'
+    _write_csv(run / 'csv' / 'odom.csv', ['t', 'stamp', 'x', 'y', 'z', 'yaw', 'u', 'v', 'r'],
+               [[f'{v:.6f}' for v in row] for row in odom])
+    _write_csv(run / 'csv' / 'sim_terrain.csv', ['t', 'stamp', 'data'],
+               [[99.0, '', 'ground'], [t_switch, '', 'water']])
+    _write_csv(run / 'csv' / 'terrain_mode.csv', ['t', 'stamp', 'data'],
+               [[99.5, '', 'ground'], [t_mode, '', 'water']])
+    _write_csv(run / 'csv' / 'cmd_thrust.csv', ['t', 'stamp', 'fx', 'fy', 'fz', 'tx', 'ty', 'tz'],
+               [[t, t, 10.0 if t < 105.0 else 3.0, 0, 0, 0, 0, 0] for t in ts])
+    _write_csv(run / 'csv' / 'cmd_torque.csv', ['t', 'stamp', 'fx', 'fy', 'fz', 'tx', 'ty', 'tz'],
+               [[t, t, 0, 0, 0, 0, 0, 0.5] for t in ts])
+    limits = {'ground': {'speed_bound': 2.5, 'yaw_rate_bound': 2.5, 'max_thrust': 10.0,
+                         'max_torque': 2.0},
+              'water': {'speed_bound': 1.0, 'yaw_rate_bound': 1.5, 'max_thrust': 10.0,
+                        'max_torque': 2.0}}
+    info = {'scenario': {'name': 'known', 'waypoints': [[0, 0], [40, 0], [40, 12]],
+                         'water': [[[9, -5], [50, -5], [50, 20], [9, 20]]],
+                         'initial_domain': 'ground', 'acceptance_radius': 0.01},
+            'options': {'guidance': 'flos'}, 'duration': 60.0, 'outcome': 'completed',
+            't_start': t_start, 't_done': 129.0, 't_end': 130.0, 'limits': limits}
+    (run / 'run.json').write_text(json.dumps(info))
+
+    summary = run_report.write_report(str(run), plots=True, stream=False)
+    assert json.loads((run / 'summary.json').read_text()) == summary
+    assert summary['mission_completed'] is True
+    assert summary['mission_time'] == pytest.approx(29.0)
+    n_ground = sum(1 for t in ts if t < t_switch)
+    ct = summary['cross_track']
+    assert ct['ground']['n'] == n_ground and ct['water']['n'] == len(ts) - n_ground
+    assert ct['ground']['mean'] == pytest.approx(0.2)
+    assert ct['water']['max'] == pytest.approx(0.4)
+    assert ct['all']['mean'] == pytest.approx((0.2 * n_ground + 0.4 * (len(ts) - n_ground))
+                                              / len(ts))
+    ter = summary['terrain']
+    assert ter['switches'] == 1 and ter['truth_switches'] == 1
+    assert ter['missed'] == 0 and ter['spurious'] == 0
+    assert ter['pairs'][0]['delay'] == pytest.approx(t_mode - t_switch)
+    over = sum(1 for t in ts if t_mode <= t < 112.0 - 1e-9)
+    assert summary['speed']['violation_samples'] == over
+    assert summary['speed']['violation_episodes'] == 1
+    assert summary['speed']['after_grace']['violation_samples'] == 0   # inside the 3 s grace
+    assert summary['yaw_rate']['violation_samples'] == 1
+    assert summary['yaw_rate']['after_grace']['violation_samples'] == 1
+    assert summary['yaw_rate']['min_margin'] == pytest.approx(1.5 - 2.0)
+    sat = sum(1 for t in ts if t < 105.0) / len(ts)
+    assert summary['commands']['thrust']['saturated_fraction'] == pytest.approx(sat)
+    assert summary['commands']['torque']['saturated_fraction'] == 0.0
+    for name in summary['plots']:
+        assert (run / name).stat().st_size > 10000, name
+    table = run_report.summary_table(summary)
+    assert 'completed            yes' in table and 'delay 1.50 s' in table
