@@ -29,7 +29,7 @@ never set from outside.
 
 Scenario: ``scenario`` names a mission of :mod:`cdr_sim.scenarios` (or a scenario YAML file);
 it then gives the initial state, the water polygons (unless ``water_polygons`` is set), the
-disturbances per domain, the drifts and the seed. Without it, the ``initial.*``,
+disturbances per domain and the drifts (seeded from ``seed``). Without it, the ``initial.*``,
 ``disturbance.<domain>.<u|v|r>.{mean,std}``, ``drift.*``, ``current.*`` and ``seed``
 parameters describe them (all zero by default: a still robot stays still).
 """
@@ -294,7 +294,7 @@ class PlantNode(Node):
             if not isinstance(scenario, scenarios.MissionScenario):
                 raise StartupError(common.refusal('scenario', values['scenario'],
                                                   'must be a mission scenario'))
-            seed = scenario.seed
+            seed = values['seed']
             return {
                 'state': tuple(scenario.start),
                 'disturbance': {d: scenario.disturbances[d].build(f'{seed}/{d}')
