@@ -411,29 +411,7 @@ def format_progress(state):
 
 
 # --------------------------------------------------------------------------------------------
-# Mission geometry for the display (the report replays the guidance's own WaypointPath)
-
-
-def cross_track(points, index, x, y):
-    """
-    Return y_e of (x, y) to segment ``index`` of ``points`` (+ = left of the path), or None.
-
-    ``index`` None or out of range picks the nearest segment.
-    """
-    if len(points) < 2:
-        return None
-    segs = range(len(points) - 1)
-    if index is None or not 0 <= index < len(points) - 1:
-        def dist(k):
-            (ax, ay), (bx, by) = points[k], points[k + 1]
-            dx, dy = bx - ax, by - ay
-            len2 = max(dx * dx + dy * dy, 1e-12)
-            s = max(0.0, min(1.0, ((x - ax) * dx + (y - ay) * dy) / len2))
-            return math.hypot(x - ax - s * dx, y - ay - s * dy)
-        index = min(segs, key=dist)
-    (ax, ay), (bx, by) = points[index], points[index + 1]
-    phi = math.atan2(by - ay, bx - ax)
-    return -(x - ax) * math.sin(phi) + (y - ay) * math.cos(phi)
+# Mission progress
 
 
 def parse_progress(text):
@@ -514,7 +492,7 @@ class MissionRun:
         self.procs = []
         self.node = None
         self.recorder = None
-        self.state = {'duration': config.duration, 'n_waypoints': len(config.waypoints)}
+        self.state = {'duration': config.duration, 'n_waypoints': len(config.waypoints) - 1}
         self.t_start = None
         self.t_done = None
         self.t_end = None
@@ -522,20 +500,30 @@ class MissionRun:
         self.message = ''
         self.stop = StopFlag()
         self.progress = Progress(self.stream, headless=config.headless)
-        self._odom_xy = None
+        self._replay = None          # the guidance's waypoint bookkeeping, replayed on odom
+        self._guidance_progress = False
 
     # -- messages -----------------------------------------------------------------------------
 
     def _on_message(self, topic, msg, t):
         if topic == 'odom':
-            p = msg.pose.pose.position
-            self._odom_xy = (p.x, p.y)
+            if self._replay is not None:
+                p = msg.pose.pose.position
+                st = self._replay.update(p.x, p.y)
+                self.state['y_e'] = st.cross_track_error
+                if not self._guidance_progress:
+                    self.state['waypoint'] = min(st.segment_index + 1, len(self.cfg.waypoints) - 1)
+                    if st.done and self.t_done is None:
+                        # No progress topic from the guidance: its bookkeeping, replayed.
+                        self.t_done = t
+                        self.state['done'] = True
         elif topic == 'terrain/mode':
             self.state['mode'] = msg.data
         elif topic == 'sim/terrain':
             self.state['truth'] = msg.data
         elif topic == 'guidance/progress':
             prog = parse_progress(msg.data)
+            self._guidance_progress = self._guidance_progress or bool(prog)
             self.state.update({k: v for k, v in prog.items() if k != 'n_waypoints'})
             if prog.get('done') and self.t_start is not None and self.t_done is None:
                 self.t_done = t
@@ -544,13 +532,6 @@ class MissionRun:
         return self.node.get_clock().now().nanoseconds * 1e-9
 
     def _status(self):
-        if self._odom_xy is not None and 'y_e_from_guidance' not in self.state:
-            seg = self.state.get('segment')
-            if seg is None and self.state.get('waypoint') is not None:
-                seg = self.state['waypoint'] - 1
-            y_e = cross_track(self.cfg.waypoints, seg, *self._odom_xy)
-            if y_e is not None:
-                self.state['y_e'] = y_e
         state = dict(self.state)
         if self.t_start is not None:
             state['t'] = self._now() - self.t_start
@@ -618,6 +599,9 @@ class MissionRun:
                 '' if clock_ok else ', clock not running yet'))
 
     def _send_mission(self):
+        from cdr_control.guidance import WaypointPath
+        self._replay = WaypointPath(self.cfg.waypoints,
+                                    acceptance_radius=self.cfg.mission.acceptance_radius)
         self._mission_pub = self.node.create_publisher(Path, 'waypoints', LATCHED)
         self.t_start = self._now()
         self._mission_pub.publish(make_path(self.cfg.waypoints, stamp=self.node.get_clock()
@@ -859,6 +843,7 @@ class RunConfig:
         self.out = os.path.abspath(args.out or os.path.join(
             'runs', '{}-{}'.format(stamp, _safe(mission.name))))
         self.params_path = os.path.join(self.out, 'params.yaml')
+        self.scenario_path = os.path.join(self.out, 'scenario.yaml')
         self.domain_files = {d: os.path.join(self.out, d + '.yaml') for d in DOMAINS}
         self.domain_params = {d: self._domain_params(d) for d in DOMAINS}
         self.limits = domain_limits(self.domain_params)
@@ -922,7 +907,7 @@ class RunConfig:
         if self.mavlink:
             params['mavlink_bridge'] = dict(sim)
         else:
-            params['plant'] = plant_params(self.mission, self.seed, self.real_time_factor)
+            params['plant'] = plant_params(self)
         return {name: {'ros__parameters': values} for name, values in params.items()}
 
     def write_files(self):
@@ -937,8 +922,10 @@ class RunConfig:
             f.write('# Parameters of this run (cdr_sim.run_mission); every node gets {}.yaml '
                     'first.\n'.format(self.initial_domain))
             yaml.safe_dump(self.run_params(), f, sort_keys=False)
-        with open(os.path.join(self.out, 'scenario.yaml'), 'w', encoding='utf-8') as f:
-            yaml.safe_dump(self.mission.to_mapping(), f, sort_keys=False)
+        with open(self.scenario_path, 'w', encoding='utf-8') as f:
+            f.write('# The mission of this run (cdr_sim.scenarios mapping; --scenario takes it)\n')
+            yaml.safe_dump(self.mission.with_changes(seed=self.seed).to_mapping(), f,
+                           sort_keys=False)
 
     def commands(self):
         """Return ``[(name, argv), ...]`` of the processes to start."""
@@ -980,20 +967,23 @@ def _safe(name):
 SCENARIO_NAMES = ('case1', 'case2', 'cross_domain', 'water_current')
 
 
-def plant_params(mission, seed, real_time_factor):
+def plant_params(cfg):
     """
-    Return the ``plant`` node's parameters for a mission (PROVISIONAL until the plant lands).
+    Return the ``plant`` node's parameters of a run.
 
-    The plant drives ``/clock`` at ``real_time_factor``; its start pose, terrain map,
-    disturbances and drifts come from the scenario.
+    The plant reads the run's ``scenario.yaml`` (start state, disturbances per domain, drifts;
+    ``cdr_sim.scenarios``) itself, takes its terrain map from the scenario's water polygons
+    (set explicitly: the params files carry a map of their own), its models from the run's
+    domain files, and drives ``/clock`` at the real-time factor.
     """
     return {
         'publish_clock': True,
-        'real_time_factor': float(real_time_factor),
-        'seed': int(seed),
-        'initial_state': [float(v) for v in mission.start],
-        'water_polygons': [_polygon_string(p) for p in mission.water] or [''],
-        'scenario_yaml': yaml.safe_dump(mission.to_mapping(), sort_keys=False),
+        'real_time_factor': float(cfg.real_time_factor),
+        'seed': int(cfg.seed),
+        'scenario': cfg.scenario_path,
+        'water_polygons': [_polygon_string(p) for p in cfg.mission.water] or [''],
+        'ground_params_file': cfg.domain_files['ground'],
+        'water_params_file': cfg.domain_files['water'],
     }
 
 
@@ -1090,6 +1080,8 @@ def build_config(args):
         raise RunError(f'--real-time-factor must be in (0, 100], got {rtf}', EXIT_USAGE)
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         raise RunError(f'--domain-id must be in 0..232, got {args.domain_id}', EXIT_USAGE)
+    if args.seed is not None and args.seed < 0:
+        raise RunError(f'--seed must be >= 0, got {args.seed}', EXIT_USAGE)
     for path in args.params or []:
         if not os.path.isfile(path):
             raise RunError(f'--params {path}: no such file', EXIT_USAGE)
