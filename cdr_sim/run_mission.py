@@ -313,7 +313,7 @@ def stop_processes(procs, sigint_timeout=5.0, sigterm_timeout=3.0, sigkill_timeo
 
 
 class StopFlag:
-    """SIGINT / SIGTERM handlers that only record the signal (the main loop acts on it)."""
+    """SIGINT / SIGTERM / SIGHUP handlers that only record the signal (the loop acts on it)."""
 
     def __init__(self):
         self.signum = None
@@ -321,7 +321,7 @@ class StopFlag:
 
     def install(self):
         """Install the handlers."""
-        for sig in (signal.SIGINT, signal.SIGTERM):
+        for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
             self._old[sig] = signal.signal(sig, self._handle)
 
     def restore(self):
@@ -338,7 +338,7 @@ class StopFlag:
 
     def exit_code(self):
         """Return the exit code for the recorded signal."""
-        return EXIT_SIGTERM if self.signum == signal.SIGTERM else EXIT_SIGINT
+        return 128 + int(self.signum or signal.SIGINT)
 
 
 # --------------------------------------------------------------------------------------------
@@ -554,7 +554,9 @@ class MissionRun:
             code = p.poll()
             if code is not None:
                 tail = p.tail()
-                raise RunError(f'{p.name} exited with code {code} (log: {p.log_path})'
+                how = (f'was killed by {signal.Signals(-code).name}' if code < 0
+                       else f'exited with code {code}')
+                raise RunError(f'{p.name} {how} (log: {p.log_path})'
                                + ('\n' + tail if tail else ''))
 
     def _spin(self, timeout=0.05):
@@ -687,7 +689,6 @@ class MissionRun:
             if self.node is not None:
                 self.node.destroy_node()
             rclpy.try_shutdown()
-            self.stop.restore()
         if self.message:
             self.stream.write(self.message.splitlines()[0] + '\n')
             if len(self.message.splitlines()) > 1:
@@ -704,6 +705,7 @@ class MissionRun:
                 self.stream.write('report failed: {}: {}\n'.format(type(exc).__name__, exc))
                 if code == EXIT_OK:
                     code = EXIT_FAILED
+        self.stop.restore()
         return code
 
     def _write_run_json(self, how):
