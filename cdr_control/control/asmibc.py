@@ -1,0 +1,523 @@
+# Copyright 2026 cdr_control maintainers. Apache-2.0.
+"""
+ASMIBC, the adaptive sliding-mode integral barrier controller (paper 30-36, math.md 5.2-5.4).
+
+Two channels, one law each:
+
+* ``SecondOrderASMIBC``: the plant x1' = x2, x2' = f + g u + eta with the bound |x2| < x_bar.
+  Backstepping virtual control alpha1 = -k0 z1 + y_d' (saturated at +-0.96 x_bar, with
+  alpha1' := 0 while saturated), z1 = x1 - y_d (wrapped to [-pi, pi) for an angle),
+  z2 = x2 - alpha1, and::
+
+      u  = u1 + u2
+      u1 = (1/g) [-k1 z2 - f - eta_hat - z1/K + l1 alpha1'/K]
+      u2 = -(1/g) k2 sgn(z2),   k2 = k3 |z2| / (1 - |xi|),  xi = z2/k_h, |xi| <= 0.98
+      eta_hat' = gamma z2 K,    K = x_bar^2 / (x_bar^2 - x2^2)
+
+  The same class is the yaw loop (x1 = psi, x2 = r, g = 1/I, alpha1 = r_d = -k_psi e_psi +
+  psi_d', math.md 5.3) and the ideal second-order plant of the paper's Figure 11.
+* ``SpeedASMIBC``: the first-order surge channel u' = f + F/m + eta, |u| < u_bar (math.md
+  5.4)::
+
+      F = m [-k_u1 e - f - eta_hat - k_u2 sgn(e) + l_u u_d'/K],  e = u - u_d
+      k_u2 = k_u3 |e| / (1 - |e|/k_hu),   eta_hat' = gamma_u e K
+
+The traditional IBC (math.md 5.1, eta unknown = 0) is this law with k3 = 0 and no
+adaptation; ``cdr_control.control.baselines`` defines it as a subclass, so the law is written
+once.
+
+Guards and additions to the paper (math.md section 6):
+
+* The state is clipped to +-(1 - 1e-3) x_bar inside every barrier term and the violation is
+  flagged; l1 is evaluated in the log1p form with its Taylor limit near z2 = 0, and only when
+  alpha1' != 0 (it multiplies alpha1').
+* Output saturation to +-max_output with conditional integration: eta_hat is not updated in
+  the direction that would deepen a saturation, and |eta_hat| <= eta_max.
+* Soft-constraint fallback (``soft_constraint=True``): while the measured state is at or
+  beyond the clip (noise, a bump, a bound just tightened), the command is the more inward of
+  the clipped law and a proportional push ``(1/g)[-f - eta_hat - k_soft (x2 - 0.9 x_bar sgn
+  x2)]``, saturated; the adaptation is frozen. The paper's conclusion names this open problem.
+* The bound given by ``set_bound`` is followed with a rate limit (``base.ControllerBase``).
+* Non-finite inputs raise ValueError; finite inputs beyond 1e100 are clamped to it.
+
+Every per-step method is plain ``math`` on locals and slots (about 1 us in CPython 3.12).
+"""
+
+import math
+from typing import Optional
+
+from cdr_control.control.barrier import ALPHA_FRACTION, CLIP_FRACTION, TAYLOR_RELATIVE, XI_MAX
+from cdr_control.control.base import (check_gain, check_inputs, clamp_input, ControllerBase,
+                                      dt_error, DT_MAX, SOFT_TARGET_FRACTION, YawInterface)
+
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+_log1p = math.log1p
+
+_SECOND_ORDER_INPUTS = ('x1', 'x2', 'y_d', 'y_d_dot', 'dt', 'y_d_ddot', 'nominal_accel')
+_SPEED_INPUTS = ('speed', 'desired_speed', 'dt', 'desired_accel', 'nominal_accel')
+
+
+class SecondOrderASMIBC(ControllerBase):
+    """
+    ASMIBC for x1' = x2, x2' = f + g u + eta with |x2| < x_bar (paper 30-35, math.md 5.2).
+
+    Parameters
+    ----------
+    input_gain : float
+        g, the input gain of the plant (1/I for the yaw loop), > 0.
+    state_bound : float
+        x_bar, the bound of x2 (r_bar for the yaw loop), > 0.
+    max_input : float
+        The actuator limit: the command is saturated to +-max_input, > 0.
+    k0 : float
+        k0 (k_psi in the yaw loop): gain of the virtual control alpha1 = -k0 z1 + y_d' [1/s].
+    k1 : float
+        k1 (k_r1): proportional gain on z2 [1/s].
+    k3 : float
+        k3 (k_r3): adaptive sliding gain, k2 = k3 |z2| / (1 - |z2|/k_h) [1/s].
+    k_h : float
+        k_h (k_hr): the largest expected |z2|; xi = z2/k_h, |xi| clipped at 0.98.
+    gamma : float
+        gamma (gamma_r): adaptation rate of eta_hat' = gamma z2 K (paper: 1; 25-40 needed).
+    eta_max : float or None
+        Bound on |eta_hat| (anti-windup), in units of x2' (e.g. rad/s^2). None (default):
+        the actuator's whole authority g max_input, re-read every step.
+    k_soft : float
+        Gain of the soft-constraint push used while the state is at or beyond the bound [1/s].
+    bound_rate : float
+        Rate limit of the effective bound after ``set_bound`` [x2 units per second].
+    adaptive : bool
+        False holds eta_hat at 0 (the paper's "ASMIBC without adaptive compensation").
+    wrap_angle : bool
+        True wraps z1 = x1 - y_d to [-pi, pi) (x1 an angle, the yaw loop).
+    soft_constraint : bool
+        Use the soft-constraint fallback beyond the bound (else only the clipped law).
+    law : str
+        The name reported in the diagnostics.
+
+    """
+
+    __slots__ = ('input_gain', 'k0', 'k1', 'k3', 'k_h', 'gamma', 'eta_max', 'k_soft',
+                 'adaptive', 'wrap_angle', 'soft_constraint', '_inv_g', '_inv_kh',
+                 '_z2', '_alpha')
+
+    def __init__(self, input_gain: float = 1.0, state_bound: float = 2.0,
+                 max_input: float = 20.0, *, k0: float = 1.0, k1: float = 10.0,
+                 k3: float = 5.0, k_h: float = 2.0, gamma: float = 25.0,
+                 eta_max: Optional[float] = None, k_soft: float = 100.0,
+                 bound_rate: float = 2.0,
+                 adaptive: bool = True, wrap_angle: bool = False,
+                 soft_constraint: bool = True, law: str = 'asmibc') -> None:
+        super().__init__(law, state_bound, max_input, bound_rate, output_name='max_input',
+                         bound_name='state_bound')
+        self.input_gain = check_gain('input_gain', input_gain)
+        self._inv_g = 1.0 / self.input_gain
+        self.k0 = check_gain('k0', k0)
+        self.k1 = check_gain('k1', k1)
+        self.k3 = check_gain('k3', k3)
+        self.k_h = check_gain('k_h', k_h)
+        self._inv_kh = 1.0 / self.k_h
+        self.gamma = check_gain('gamma', gamma)
+        self.eta_max = None if eta_max is None else check_gain('eta_max', eta_max)
+        self.k_soft = check_gain('k_soft', k_soft)
+        self.adaptive = bool(adaptive)
+        self.wrap_angle = bool(wrap_angle)
+        self.soft_constraint = bool(soft_constraint)
+        self._z2 = 0.0
+        self._alpha = 0.0
+
+    def reset(self) -> None:
+        """Reset eta_hat to 0 and the effective bound to its target."""
+        super().reset()
+        self._z2 = 0.0
+        self._alpha = 0.0
+
+    def update(self, x1: float, x2: float, y_d: float, y_d_dot: float, dt: float,
+               y_d_ddot: float = 0.0, nominal_accel: float = 0.0) -> float:
+        """
+        Return the saturated command u for one step, then advance eta_hat by dt.
+
+        Parameters
+        ----------
+        x1 : float
+            The measured output (psi for the yaw loop).
+        x2 : float
+            The measured constrained state (r).
+        y_d : float
+            The reference of x1 (psi_d).
+        y_d_dot : float
+            Its derivative (psi_d').
+        dt : float
+            The time step [s], 0 <= dt <= 1e6 (eta_hat is integrated with explicit Euler).
+        y_d_ddot : float
+            The reference's second derivative (0 for the paper's runs).
+        nominal_accel : float
+            f(x), the known part of x2' (0 on the paper's plants).
+
+        Returns
+        -------
+        float
+            u in [-max_input, max_input] (T_r [N m] for the yaw loop).
+
+        Raises
+        ------
+        ValueError
+            If an input is not finite or dt is out of range.
+
+        """
+        s = x1 + x2 + y_d + y_d_dot + y_d_ddot + nominal_accel
+        if s - s != 0.0:
+            return self._guarded(x1, x2, y_d, y_d_dot, dt, y_d_ddot, nominal_accel)
+        if not 0.0 <= dt <= DT_MAX:
+            raise dt_error(dt)
+        ax = x2 if x2 >= 0.0 else -x2
+        b = self._bound
+        if b != self._bound_target:
+            b = self._move_bound(ax, dt)
+        z1 = x1 - y_d
+        if self.wrap_angle and not -_PI <= z1 < _PI:
+            z1 = (z1 + _PI) % _TWO_PI - _PI
+        lim = CLIP_FRACTION * b
+        if ax < lim:
+            xc = x2
+            violated = False
+        else:
+            xc = lim if x2 > 0.0 else -lim
+            violated = True
+        b2 = b * b
+        inv_k = (b2 - xc * xc) / b2
+        k0 = self.k0
+        alim = ALPHA_FRACTION * b
+        alpha = y_d_dot - k0 * z1
+        if alpha > alim:
+            alpha = alim
+            z2 = xc - alpha
+            l1_term = 0.0
+        elif alpha < -alim:
+            alpha = -alim
+            z2 = xc - alpha
+            l1_term = 0.0
+        else:
+            z2 = xc - alpha
+            alpha_dot = y_d_ddot - k0 * (xc - y_d_dot)
+            if alpha_dot == 0.0:
+                l1_term = 0.0
+            elif -TAYLOR_RELATIVE * b < z2 < TAYLOR_RELATIVE * b:
+                d = b2 - alpha * alpha
+                l1_term = (b2 / d + z2 * alpha * b2 / (d * d)) * alpha_dot * inv_k
+            else:
+                # l1 = (b/(2 z2)) ln[(b + x)(b - a)/((b - x)(b + a))], one log1p, exact form.
+                l1_term = (b / (2.0 * z2) * _log1p(2.0 * b * z2 / ((b - xc) * (b + alpha)))
+                           * alpha_dot * inv_k)
+        az2 = z2 if z2 >= 0.0 else -z2
+        xi = az2 * self._inv_kh
+        if xi > XI_MAX:
+            xi = XI_MAX
+        slide = self.k3 / (1.0 - xi)
+        eta = self._eta
+        u_raw = (l1_term - (self.k1 + slide) * z2 - nominal_accel - eta
+                 - z1 * inv_k) * self._inv_g
+        if violated and self.soft_constraint:
+            if x2 > 0.0:
+                push = (-nominal_accel - eta
+                        - self.k_soft * (x2 - SOFT_TARGET_FRACTION * b)) * self._inv_g
+                if push < u_raw:
+                    u_raw = push
+            else:
+                push = (-nominal_accel - eta
+                        - self.k_soft * (x2 + SOFT_TARGET_FRACTION * b)) * self._inv_g
+                if push > u_raw:
+                    u_raw = push
+        umax = self.max_output
+        if u_raw > umax:
+            u = umax
+            sat = 1
+        elif u_raw < -umax:
+            u = -umax
+            sat = -1
+        elif u_raw == u_raw:
+            u = u_raw
+            sat = 0
+        else:
+            raise ArithmeticError('non-finite command: are the gains absurdly large?')
+        if self.adaptive and not violated:
+            # eta_hat' = gamma z2 K; conditional integration against the saturation.
+            d_eta = self.gamma * z2 * dt / inv_k
+            if sat == 0 or (d_eta > 0.0) == (sat > 0):
+                eta += d_eta
+                emax = self.eta_max
+                if emax is None:
+                    emax = self.input_gain * self.max_output
+                if eta > emax:
+                    eta = emax
+                elif eta < -emax:
+                    eta = -emax
+                self._eta = eta
+        self._err = z1
+        self._z2 = z2
+        self._alpha = alpha
+        self._state = x2
+        self._k2 = slide * az2
+        self._u = u
+        self._sat = sat
+        self._violated = violated
+        return u
+
+    #: The second-order law under its own name (``YawInterface.update`` calls it).
+    step = update
+
+    def _guarded(self, x1, x2, y_d, y_d_dot, dt, y_d_ddot, nominal_accel) -> float:
+        """Refuse non-finite inputs; clamp huge finite ones and run the law."""
+        check_inputs(_SECOND_ORDER_INPUTS, (x1, x2, y_d, y_d_dot, dt, y_d_ddot, nominal_accel))
+        return self.update(clamp_input(x1), clamp_input(x2), clamp_input(y_d),
+                           clamp_input(y_d_dot), dt, clamp_input(y_d_ddot),
+                           clamp_input(nominal_accel))
+
+    @property
+    def disturbance_estimate(self) -> float:
+        """Return eta_hat, the adaptive estimate of the lumped disturbance (units of x2')."""
+        return self._eta
+
+    def diagnostics(self) -> dict:
+        """
+        Return the last step's values; see ``ControllerBase.diagnostics``.
+
+        Returns
+        -------
+        dict
+            The common keys plus ``rate_error`` (z2), ``virtual_control`` (alpha1, r_d in
+            the yaw loop) and ``barrier_gain`` (K at the clipped state).
+
+        """
+        out = super().diagnostics()
+        b = self._bound
+        x = min(abs(self._state), CLIP_FRACTION * b)
+        out['rate_error'] = self._z2
+        out['virtual_control'] = self._alpha
+        out['barrier_gain'] = b * b / (b * b - x * x)
+        return out
+
+
+class SpeedASMIBC(ControllerBase):
+    """
+    ASMIBC for the surge speed u' = f + F/m + eta with |u| < u_bar (paper 36, math.md 5.4).
+
+    Parameters
+    ----------
+    mass : float
+        m, the mass the controller assumes [kg], > 0.
+    speed_bound : float
+        u_bar, the speed bound [m/s], > 0. The desired speed is saturated at 0.96 u_bar.
+    max_thrust : float
+        The actuator limit: F_u is saturated to +-max_thrust [N], > 0.
+    k1 : float
+        k_u1: proportional gain on e_u = u - u_d [1/s].
+    k3 : float
+        k_u3: adaptive sliding gain, k_u2 = k_u3 |e_u| / (1 - |e_u|/k_h) [1/s].
+    k_h : float
+        k_hu: the largest expected |e_u| [m/s]; |e_u|/k_h is clipped at 0.98.
+    gamma : float
+        gamma_u: adaptation rate of eta_hat' = gamma e_u K.
+    eta_max : float or None
+        Bound on |eta_hat| (anti-windup) [m/s^2]. None (default): the actuator's whole
+        authority max_thrust / m, re-read every step.
+    k_soft : float
+        Gain of the soft-constraint push used while |u| is at or beyond the bound [1/s].
+    bound_rate : float
+        Rate limit of the effective bound after ``set_bound`` [m/s per second].
+    adaptive : bool
+        False holds eta_hat at 0 ("ASMIBC without adaptive compensation").
+    soft_constraint : bool
+        Use the soft-constraint fallback beyond the bound (else only the clipped law).
+    law : str
+        The name reported in the diagnostics.
+
+    """
+
+    __slots__ = ('mass', 'k1', 'k3', 'k_h', 'gamma', 'eta_max', 'k_soft', 'adaptive',
+                 'soft_constraint', '_inv_kh', '_desired')
+
+    def __init__(self, mass: float = 6.5, speed_bound: float = 2.5, max_thrust: float = 25.0,
+                 *, k1: float = 10.0, k3: float = 5.0, k_h: float = 2.5, gamma: float = 30.0,
+                 eta_max: Optional[float] = None, k_soft: float = 100.0,
+                 bound_rate: float = 2.0,
+                 adaptive: bool = True, soft_constraint: bool = True,
+                 law: str = 'asmibc') -> None:
+        super().__init__(law, speed_bound, max_thrust, bound_rate, output_name='max_thrust',
+                         bound_name='speed_bound')
+        self.mass = check_gain('mass', mass)
+        self.k1 = check_gain('k1', k1)
+        self.k3 = check_gain('k3', k3)
+        self.k_h = check_gain('k_h', k_h)
+        self._inv_kh = 1.0 / self.k_h
+        self.gamma = check_gain('gamma', gamma)
+        self.eta_max = None if eta_max is None else check_gain('eta_max', eta_max)
+        self.k_soft = check_gain('k_soft', k_soft)
+        self.adaptive = bool(adaptive)
+        self.soft_constraint = bool(soft_constraint)
+        self._desired = 0.0
+
+    def update(self, speed: float, desired_speed: float, dt: float,
+               desired_accel: float = 0.0, nominal_accel: float = 0.0) -> float:
+        """
+        Return the saturated surge force F_u for one step, then advance eta_hat by dt.
+
+        Parameters
+        ----------
+        speed : float
+            The measured surge speed u [m/s].
+        desired_speed : float
+            u_d [m/s] (saturated at +-0.96 u_bar, with u_d' := 0 while saturated).
+        dt : float
+            The time step [s], 0 <= dt <= 1e6.
+        desired_accel : float
+            u_d' [m/s^2] (0 for piecewise-constant u_d, the paper's case).
+        nominal_accel : float
+            f, the known part of u' [m/s^2] (e.g. modelled drag; 0 on the ground).
+
+        Returns
+        -------
+        float
+            F_u [N] in [-max_thrust, max_thrust].
+
+        Raises
+        ------
+        ValueError
+            If an input is not finite or dt is out of range.
+
+        """
+        s = speed + desired_speed + desired_accel + nominal_accel
+        if s - s != 0.0:
+            return self._guarded(speed, desired_speed, dt, desired_accel, nominal_accel)
+        if not 0.0 <= dt <= DT_MAX:
+            raise dt_error(dt)
+        ax = speed if speed >= 0.0 else -speed
+        b = self._bound
+        if b != self._bound_target:
+            b = self._move_bound(ax, dt)
+        lim = CLIP_FRACTION * b
+        if ax < lim:
+            xc = speed
+            violated = False
+        else:
+            xc = lim if speed > 0.0 else -lim
+            violated = True
+        b2 = b * b
+        inv_k = (b2 - xc * xc) / b2
+        alim = ALPHA_FRACTION * b
+        ud = desired_speed
+        if ud > alim:
+            ud = alim
+            l1_term = 0.0
+            e = xc - ud
+        elif ud < -alim:
+            ud = -alim
+            l1_term = 0.0
+            e = xc - ud
+        else:
+            e = xc - ud
+            if desired_accel == 0.0:
+                l1_term = 0.0
+            elif -TAYLOR_RELATIVE * b < e < TAYLOR_RELATIVE * b:
+                d = b2 - ud * ud
+                l1_term = (b2 / d + e * ud * b2 / (d * d)) * desired_accel * inv_k
+            else:
+                l1_term = (b / (2.0 * e) * _log1p(2.0 * b * e / ((b - xc) * (b + ud)))
+                           * desired_accel * inv_k)
+        ae = e if e >= 0.0 else -e
+        xi = ae * self._inv_kh
+        if xi > XI_MAX:
+            xi = XI_MAX
+        slide = self.k3 / (1.0 - xi)
+        eta = self._eta
+        m = self.mass
+        f_raw = (l1_term - (self.k1 + slide) * e - nominal_accel - eta) * m
+        if violated and self.soft_constraint:
+            if speed > 0.0:
+                push = (-nominal_accel - eta
+                        - self.k_soft * (speed - SOFT_TARGET_FRACTION * b)) * m
+                if push < f_raw:
+                    f_raw = push
+            else:
+                push = (-nominal_accel - eta
+                        - self.k_soft * (speed + SOFT_TARGET_FRACTION * b)) * m
+                if push > f_raw:
+                    f_raw = push
+        fmax = self.max_output
+        if f_raw > fmax:
+            f = fmax
+            sat = 1
+        elif f_raw < -fmax:
+            f = -fmax
+            sat = -1
+        elif f_raw == f_raw:
+            f = f_raw
+            sat = 0
+        else:
+            raise ArithmeticError('non-finite command: are the gains absurdly large?')
+        if self.adaptive and not violated:
+            d_eta = self.gamma * e * dt / inv_k
+            if sat == 0 or (d_eta > 0.0) == (sat > 0):
+                eta += d_eta
+                emax = self.eta_max
+                if emax is None:
+                    emax = self.max_output / m
+                if eta > emax:
+                    eta = emax
+                elif eta < -emax:
+                    eta = -emax
+                self._eta = eta
+        self._err = e
+        self._desired = ud
+        self._state = speed
+        self._k2 = slide * ae
+        self._u = f
+        self._sat = sat
+        self._violated = violated
+        return f
+
+    def _guarded(self, speed, desired_speed, dt, desired_accel, nominal_accel) -> float:
+        """Refuse non-finite inputs; clamp huge finite ones and run the law."""
+        check_inputs(_SPEED_INPUTS, (speed, desired_speed, dt, desired_accel, nominal_accel))
+        return self.update(clamp_input(speed), clamp_input(desired_speed), dt,
+                           clamp_input(desired_accel), clamp_input(nominal_accel))
+
+    def reset(self) -> None:
+        """Reset eta_hat to 0 and the effective bound to its target."""
+        super().reset()
+        self._desired = 0.0
+
+    @property
+    def disturbance_estimate(self) -> float:
+        """Return eta_hat, the adaptive estimate of the lumped disturbance [m/s^2]."""
+        return self._eta
+
+    def diagnostics(self) -> dict:
+        """
+        Return the last step's values; see ``ControllerBase.diagnostics``.
+
+        Returns
+        -------
+        dict
+            The common keys (``tracking_error`` is e_u = u - u_d at the clipped state) plus
+            ``desired_speed`` (u_d after its saturation) and ``barrier_gain`` (K).
+
+        """
+        out = super().diagnostics()
+        b = self._bound
+        x = min(abs(self._state), CLIP_FRACTION * b)
+        out['desired_speed'] = self._desired
+        out['barrier_gain'] = b * b / (b * b - x * x)
+        return out
+
+
+class YawASMIBC(YawInterface, SecondOrderASMIBC):
+    """
+    ASMIBC yaw loop: ``SecondOrderASMIBC`` with x1 = psi, x2 = r, g = 1/I (math.md 5.3).
+
+    Construct it with ``input_gain = 1/I`` and ``wrap_angle=True`` (``make_yaw_controller``
+    does), then call ``update(yaw, yaw_rate, desired_yaw, desired_yaw_rate, dt)``.
+    """
+
+    __slots__ = ()
