@@ -1,0 +1,196 @@
+"""
+Micro-benchmarks of the per-step code and of closed-loop runs (``python -m cdr_sim.bench``).
+
+Prints the machine and, in microseconds per call (best of several repeats of ``timeit``):
+
+- each guidance law's ``update`` (LOS, ALOS, ELOS, FLOS) on a moving robot;
+- each speed and yaw controller's ``update`` (ASMIBC, ASMIBC_NO_ADAPT, IBC, SMC, PID);
+- the full onboard step (:class:`cdr_control.pipeline.OnboardPipeline`: waypoint bookkeeping
+  + FLOS + speed ASMIBC + yaw ASMIBC);
+- the plant step (``cdr_sim.dynamics.Plant.step``, RK4);
+
+and simulated seconds per wall second of a closed-loop Case 1 (28 s at 1 kHz, RK4 plant, with
+the logging of :func:`cdr_sim.closed_loop.run_mission`) and of the Monte Carlo setting
+(100 Hz onboard step). Targets (issue 4): the full onboard step under 5 us, closed-loop Case 1
+at 150 simulated s per wall s or more. No assertions: the figures are printed (and written as
+JSON with ``--json FILE``).
+"""
+
+import argparse
+import json
+import math
+import platform
+import sys
+import time
+import timeit
+from typing import Callable, Dict
+
+from cdr_control.control import make_speed_controller, make_yaw_controller
+from cdr_control.guidance import GUIDANCE_LAWS, make_guidance
+from cdr_control.pipeline import OnboardPipeline
+from cdr_sim.closed_loop import run_mission
+from cdr_sim.dynamics import ground_parameters, Plant
+from cdr_sim.montecarlo import machine_description
+from cdr_sim.scenarios import case1
+
+CONTROLLERS = ('asmibc', 'asmibc_no_adapt', 'ibc', 'smc', 'pid')
+TARGET_ONBOARD_US = 5.0
+TARGET_SIM_RATE = 150.0
+
+
+def _best_us(fn: Callable[[], None], number: int, repeat: int) -> float:
+    """Return the best per-call time in microseconds over ``repeat`` runs of ``number``."""
+    return min(timeit.repeat(fn, number=number, repeat=repeat)) / number * 1e6
+
+
+class _Motion:
+    """A robot state that advances along a slightly curved track (inputs that change)."""
+
+    __slots__ = ('t', 'x', 'y', 'psi')
+
+    def __init__(self) -> None:
+        self.t = 0.0
+        self.x = 2.0
+        self.y = 1.0
+        self.psi = 0.3
+
+    def advance(self, dt: float = 0.001):
+        self.t += dt
+        self.psi = 0.785 + 0.2 * math.sin(0.5 * self.t)
+        self.x += 2.0 * math.cos(self.psi) * dt
+        self.y += 2.0 * math.sin(self.psi) * dt
+        return self.x, self.y, self.psi
+
+
+def bench_guidance(number: int, repeat: int) -> Dict[str, float]:
+    """Return us per ``update`` of each guidance law (the motion update subtracted)."""
+    out = {}
+    waypoints = [(10.0 * k, 10.0 * k) for k in range(200)]
+    motion = _Motion()
+    base = _best_us(lambda: motion.advance(), number, repeat)
+    for law in GUIDANCE_LAWS:
+        g = make_guidance(law, waypoints)
+        m = _Motion()
+
+        def step(g=g, m=m):
+            x, y, psi = m.advance()
+            g.update(x, y, psi, 2.0, -0.3, 0.001)
+        out[law.upper()] = max(0.0, _best_us(step, number, repeat) - base)
+    return out
+
+
+def bench_controllers(number: int, repeat: int) -> Dict[str, Dict[str, float]]:
+    """Return us per ``update`` of each speed and yaw controller."""
+    out = {'speed': {}, 'yaw': {}}
+    for law in CONTROLLERS:
+        sc = make_speed_controller(law)
+        state = [0.0]
+
+        def speed_step(sc=sc, state=state):
+            state[0] += 0.001
+            sc.update(1.9 + 0.05 * math.sin(state[0]), 2.0, 0.001)
+        out['speed'][law.upper()] = _best_us(speed_step, number, repeat)
+        yc = make_yaw_controller(law)
+
+        def yaw_step(yc=yc, state=state):
+            state[0] += 0.001
+            s = math.sin(state[0])
+            yc.update(0.7 + 0.1 * s, 0.3 * s, 0.785, 0.0, 0.001)
+        out['yaw'][law.upper()] = _best_us(yaw_step, number, repeat)
+    return out
+
+
+def bench_onboard(number: int, repeat: int) -> float:
+    """Return us per full onboard step (waypoints + FLOS + speed ASMIBC + yaw ASMIBC)."""
+    pipe = OnboardPipeline.build([(10.0 * k, 10.0 * k) for k in range(200)], 'flos',
+                                 'asmibc', 'asmibc')
+    m = _Motion()
+    base = _best_us(lambda: m.advance(), number, repeat)
+    m2 = _Motion()
+
+    def step():
+        x, y, psi = m2.advance()
+        pipe.step(x, y, psi, 2.0, -0.3, 0.2, 0.001)
+    return max(0.0, _best_us(step, number, repeat) - base)
+
+
+def bench_plant(number: int, repeat: int) -> float:
+    """Return us per ``Plant.step`` (RK4, 1 ms, ground, no disturbance)."""
+    plant = Plant(ground_parameters(), state=(0.0, 0.0, 0.0, 2.0, 0.0, 0.0))
+    return _best_us(lambda: plant.step(3.0, 0.1, 0.001), number, repeat)
+
+
+def bench_closed_loop(repeat: int = 3) -> Dict[str, float]:
+    """Return simulated s per wall s of closed-loop Case 1 at 1 kHz and at 100 Hz control."""
+    scenario = case1()
+    out = {}
+    for key, kwargs in (('case1_1khz', {}),
+                        ('case1_100hz_control_1ms_plant', {'control_period': 0.01}),
+                        ('case1_100hz_control_10ms_plant', {'control_period': 0.01,
+                                                            'plant_dt': 0.01})):
+        best = math.inf
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            run_mission(scenario, 'flos', **kwargs)
+            best = min(best, time.perf_counter() - t0)
+        out[key] = scenario.duration / best
+    return out
+
+
+def run(number: int = 20000, repeat: int = 5) -> dict:
+    """Run every benchmark and return the figures."""
+    return {
+        'machine': machine_description(),
+        'platform': platform.platform(),
+        'guidance_us': bench_guidance(number, repeat),
+        'controller_us': bench_controllers(number, repeat),
+        'onboard_step_us': bench_onboard(number, repeat),
+        'plant_step_us': bench_plant(number, repeat),
+        'closed_loop_sim_s_per_wall_s': bench_closed_loop(),
+        'targets': {'onboard_step_us': TARGET_ONBOARD_US,
+                    'case1_sim_s_per_wall_s': TARGET_SIM_RATE},
+    }
+
+
+def report(fig: dict) -> str:
+    """Return the figures as a printable table."""
+    lines = [f'machine: {fig["machine"]}', f'platform: {fig["platform"]}', '',
+             'per call (us, best of repeats):']
+    for law, us in fig['guidance_us'].items():
+        lines.append(f'  guidance {law:16s} {us:7.2f}')
+    for loop in ('speed', 'yaw'):
+        for law, us in fig['controller_us'][loop].items():
+            lines.append(f'  {loop:5s} controller {law:16s} {us:7.2f}')
+    onboard = fig['onboard_step_us']
+    lines.append(f'  full onboard step (FLOS + ASMIBC x2) {onboard:7.2f}   target < '
+                 f'{TARGET_ONBOARD_US:g}: {"met" if onboard < TARGET_ONBOARD_US else "NOT met"}')
+    lines.append(f'  plant step (RK4)         {fig["plant_step_us"]:7.2f}')
+    lines.append('')
+    lines.append('closed loop (simulated s per wall s):')
+    for key, rate in fig['closed_loop_sim_s_per_wall_s'].items():
+        extra = ''
+        if key == 'case1_1khz':
+            extra = (f'   target >= {TARGET_SIM_RATE:g}: '
+                     f'{"met" if rate >= TARGET_SIM_RATE else "NOT met"}')
+        lines.append(f'  {key:32s} {rate:8.1f}{extra}')
+    return '\n'.join(lines)
+
+
+def main(argv=None) -> int:
+    """Command line entry point (``python -m cdr_sim.bench``)."""
+    parser = argparse.ArgumentParser(prog='python -m cdr_sim.bench',
+                                     description='Per-step and closed-loop timing.')
+    parser.add_argument('--number', type=int, default=20000, help='calls per repeat')
+    parser.add_argument('--repeat', type=int, default=5, help='repeats (the best is kept)')
+    parser.add_argument('--json', default=None, metavar='FILE', help='also write JSON here')
+    args = parser.parse_args(argv)
+    fig = run(args.number, args.repeat)
+    print(report(fig))
+    if args.json:
+        with open(args.json, 'w', encoding='utf-8') as f:
+            json.dump(fig, f, indent=2)
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
