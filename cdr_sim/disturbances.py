@@ -308,10 +308,14 @@ class DisturbanceProfile:
 
     def segment(self, t: float) -> Tuple[float, float, float, float]:
         """Return (a_u, a_v, a_r, t_next): the values at ``t`` and when any may change next."""
-        au, tu = self.u.segment(t)
-        av, tv = self.v.segment(t)
-        ar, tr = self.r.segment(t)
-        return au, av, ar, min(tu, tv, tr)
+        au, t_next = self.u.segment(t)
+        av, tn = self.v.segment(t)
+        if tn < t_next:
+            t_next = tn
+        ar, tn = self.r.segment(t)
+        if tn < t_next:
+            t_next = tn
+        return au, av, ar, t_next
 
     def reset(self) -> None:
         """Restart every random stream from its seed."""

@@ -405,10 +405,10 @@ class Plant:
 
     """
 
-    __slots__ = ('_s', '_t_ns', '_dt', '_dt_ns', '_h', '_domain', '_params', '_limits', '_coefs',
-                 '_c', '_profiles', '_profile', '_drift', '_next', '_ext', 'terrain',
-                 'clipped', 'clip_count', 'nonfinite_count', 'applied_thrust',
-                 'applied_torque', 'domain_switches')
+    __slots__ = ('_s', '_t_ns', '_dt', '_dt_ns', '_h', '_domain', '_params', '_limits',
+                 '_coefs', '_c', '_profiles', '_profile', '_drift', '_next', '_drift_next',
+                 '_ext', 'terrain', 'clipped', 'clip_count', 'nonfinite_count',
+                 'applied_thrust', 'applied_torque', 'domain_switches')
 
     def __init__(self, params: Optional[ModelParameters] = None,
                  state: State = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0), seed=None, *,
@@ -493,6 +493,7 @@ class Plant:
         self._c = self._coefs[domain]
         self._profile = self._profiles[domain]
         self._next = -INF          # re-evaluate disturbances and drift for this domain
+        self._drift_next = -INF
         self._ext = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
     def set_domain(self, domain: str) -> None:
@@ -503,15 +504,22 @@ class Plant:
 
     def _refresh(self, t: float) -> None:
         """Evaluate the disturbance profile and the drift at time t (they are piecewise const)."""
+        ext = self._ext
         t_next = INF
-        au = av = ar = 0.0
         if self._profile is not None:
             au, av, ar, t_next = self._profile.segment(t)
-        bu = bv = ve = vn = 0.0
+        else:
+            au = av = ar = 0.0
         if self._drift is not None:
-            bu, bv, ve, vn, tn = self._drift.segment(t, self._domain)
-            if tn < t_next:
-                t_next = tn
+            if t >= self._drift_next:
+                bu, bv, ve, vn, tn = self._drift.segment(t, self._domain)
+                self._drift_next = tn - 5e-10
+            else:
+                bu, bv, ve, vn = ext[3:]
+            if self._drift_next < t_next:
+                t_next = self._drift_next
+        else:
+            bu = bv = ve = vn = 0.0
         self._ext = (au, av, ar, bu, bv, ve, vn)
         # In nanoseconds, half a nanosecond early: float rounding never delays a change.
         self._next = t_next * 1e9 - 0.5

@@ -457,3 +457,17 @@ def test_from_mapping_requires_masses_without_base():
         ModelParameters.from_mapping({'m2': 1.0, 'm3': 1.0})
     with pytest.raises(ValueError):
         ModelParameters.from_mapping([('m1', 1.0)])
+
+
+def test_drift_and_disturbance_caches_update_independently():
+    prof = DisturbanceProfile(u=RandomDisturbance(0.0, 1.0, seed=3))
+    plant = Plant(ground_parameters(), disturbance=prof, drift=BodyDrift(-0.5, 0.0155))
+    seen = []
+    for k in range(40):
+        assert plant.drift_velocity()[1] == (-0.5 if k >= 16 else 0.0)
+        seen.append(plant.disturbance()[0])
+        assert seen[-1] == prof.u.value(k * 1e-3)
+        plant.step(0.0, 0.0)
+    assert len(set(seen)) == 4                              # redrawn every 10 ms
+    plant.set_domain('water')                               # caches re-evaluated
+    assert plant.drift_velocity()[1] == -0.5
