@@ -500,6 +500,7 @@ class MissionRun:
         self.message = ''
         self.stop = StopFlag()
         self.progress = Progress(self.stream, headless=config.headless)
+        self.wall = {}
         self._replay = None          # the guidance's waypoint bookkeeping, replayed on odom
         self._guidance_progress = False
 
@@ -658,6 +659,7 @@ class MissionRun:
         self.stop.install()
         code = EXIT_NODE
         how = {}
+        wall0 = time.monotonic()
         try:
             rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
             self.node = rclpy.create_node('cdr_sim_mission', parameter_overrides=[
@@ -666,8 +668,10 @@ class MissionRun:
             self.recorder.listeners.append(self._on_message)
             self._start_nodes()
             if self._wait_graph():
+                self.wall['startup'] = time.monotonic() - wall0
                 self._send_mission()
                 code = self._run_loop()
+                self.wall['mission'] = time.monotonic() - wall0 - self.wall['startup']
             else:
                 self.outcome = 'interrupted'
                 self.message = 'stopped before the mission started'
@@ -683,7 +687,9 @@ class MissionRun:
             if self.procs:
                 self.stream.write('stopping {} processes\n'.format(len(self.procs)))
                 self.stream.flush()
+            wall1 = time.monotonic()
             how = stop_processes(self.procs)
+            self.wall['stop'] = time.monotonic() - wall1
             if self.recorder is not None:
                 self.recorder.close()
             if self.node is not None:
@@ -728,6 +734,7 @@ class MissionRun:
             'limits': cfg.limits,
             'nodes': nodes,
             'messages': self.recorder.counts() if self.recorder else {},
+            'wall_seconds': {k: round(v, 3) for k, v in self.wall.items()},
         }
         with open(os.path.join(cfg.out, 'run.json'), 'w', encoding='utf-8') as f:
             json.dump(info, f, indent=2)

@@ -300,3 +300,150 @@ def test_report_figures_on_a_run_with_known_answers(tmp_path):
         assert (run / name).stat().st_size > 10000, name
     table = run_report.summary_table(summary)
     assert 'completed            yes' in table and 'delay 1.50 s' in table
+
+
+# --------------------------------------------------------------------------------------------
+# End to end through scripts/sim.sh with the real node processes
+
+SHORT_MISSION = """\
+# A shortened cross-domain round trip for CI: 4 m of ground, across the shore (x = 25 m)
+# onto the water, 4 m north, back west onto the ground.
+base: cross_domain
+name: ci_short
+start: [21.0, 0.0, 0.0]
+waypoints: [[21.0, 0.0], [29.0, 0.0], [29.0, 4.0], [21.0, 4.0]]
+duration: 45.0
+seed: 3
+"""
+
+
+def _installed():
+    lib = install_lib_dir()
+    if lib is None:
+        pytest.skip('the package is not installed (run scripts/test.sh)')
+    return lib
+
+
+def _start_sim(tmp_path, *args):
+    _installed()
+    scenario = tmp_path / 'ci_short.yaml'
+    scenario.write_text(SHORT_MISSION)
+    out = tmp_path / 'run'
+    argv = [SIM, '--scenario', str(scenario), '--headless', '--out', str(out)] + list(args)
+    proc = subprocess.Popen(argv, cwd=ROOT, env=_script_env(tmp_path),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return proc, out
+
+
+def _node_pids(proc):
+    try:
+        return {c.pid: ' '.join(c.cmdline()) for c in psutil.Process(proc.pid).children(
+            recursive=True)}
+    except psutil.NoSuchProcess:
+        return {}
+
+
+def _assert_all_gone(pids):
+    alive = [p for p in pids if psutil.pid_exists(p) and
+             psutil.Process(p).status() != psutil.STATUS_ZOMBIE]
+    assert alive == [], f'left behind: {[pids[p] for p in alive]}'
+
+
+def test_sim_script_runs_a_short_cross_domain_mission(tmp_path):
+    proc, out = _start_sim(tmp_path, '--real-time-factor', '2')
+    pids = {}
+    try:
+        deadline = time.monotonic() + 50.0
+        while proc.poll() is None and time.monotonic() < deadline:
+            pids.update(_node_pids(proc))
+            time.sleep(0.5)
+        stdout, stderr = proc.communicate(timeout=max(1.0, deadline - time.monotonic()))
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            proc.communicate(timeout=20)
+    assert proc.returncode == 0, stdout + stderr
+    assert len(pids) >= 5
+    _assert_all_gone(pids)
+    assert not run_mission.domain_in_use(DOMAIN)
+
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['scenario'] == 'ci_short'
+    assert summary['mission_completed'] is True and summary['outcome'] == 'completed'
+    assert 5.0 < summary['mission_time'] < 45.0
+    ct = summary['cross_track']
+    for domain in ('ground', 'water'):
+        assert ct[domain]['n'] > 50, domain
+        assert 0.0 <= ct[domain]['mean'] <= ct[domain]['p95'] <= ct[domain]['max'] < 3.0
+    ter = summary['terrain']
+    assert ter['truth_switches'] == 2 and ter['switches'] == 2
+    assert ter['missed'] == 0 and ter['spurious'] == 0
+    assert [p['to'] for p in ter['pairs']] == ['water', 'ground']
+    for p in ter['pairs']:
+        assert 0.0 < p['delay'] < 5.0, p
+    for key in ('speed', 'yaw_rate'):
+        assert summary[key]['n'] == summary['odom_samples'] > 100
+        assert summary[key]['max'] is not None
+    for key in ('thrust', 'torque'):
+        assert summary['commands'][key]['n'] > 100
+        assert 0.0 <= summary['commands'][key]['saturated_fraction'] <= 1.0
+    assert set(summary['nodes']) == set(run_mission.NODES)
+    for name, node in summary['nodes'].items():
+        assert node == {'exit': 0, 'stopped_by': 'SIGINT'}, name
+    for name in ('path.png', 'cross_track.png', 'speed_yaw_rate.png', 'terrain.png',
+                 'commands.png'):
+        assert (out / name).stat().st_size > 10000, name
+    for name in run_mission.NODES:
+        assert (out / 'logs' / f'{name}.log').is_file()
+    assert 'completed            yes' in stdout
+    # The recording opens in standard MCAP tools: every odom message decodes.
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    with open(out / 'topics.mcap', 'rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        odom = [m for _, ch, _, m in reader.iter_decoded_messages(topics=['/odom'])]
+    assert len(odom) >= summary['odom_samples']
+    assert all(math.isfinite(m.pose.pose.position.x) for m in odom)
+
+
+@pytest.mark.parametrize('how', ['sigint', 'node_dies'])
+def test_sim_script_stops_every_process_on_ctrl_c_or_a_dead_node(tmp_path, how):
+    proc, out = _start_sim(tmp_path, '--no-plots')
+    pids = {}
+    try:
+        # The recorder opens waypoints.csv once the mission is published (graph up).
+        deadline = time.monotonic() + 40.0
+        while time.monotonic() < deadline and proc.poll() is None:
+            pids.update(_node_pids(proc))
+            if (out / 'csv' / 'waypoints.csv').exists():
+                break
+            time.sleep(0.2)
+        time.sleep(1.0)
+        assert proc.poll() is None, proc.communicate()
+        pids.update(_node_pids(proc))
+        if how == 'sigint':
+            proc.send_signal(signal.SIGINT)
+        else:
+            victim = [p for p, cmd in pids.items() if cmd.split()[1:2] and
+                      cmd.split()[1].endswith('/guidance')]
+            assert victim, pids
+            os.kill(victim[0], signal.SIGKILL)
+        stdout, stderr = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    _assert_all_gone(pids)
+    info = json.loads((out / 'run.json').read_text())
+    if how == 'sigint':
+        assert proc.returncode == 130, stderr
+        assert info['outcome'] == 'interrupted'
+        for name, node in info['nodes'].items():
+            assert node['exit'] == 0 and node['stopped_by'] == 'SIGINT', name
+    else:
+        assert proc.returncode == 3, stderr
+        assert info['outcome'] == 'node_failed'
+        assert 'guidance was killed by SIGKILL' in stderr
+        assert info['nodes']['guidance']['exit'] == -signal.SIGKILL
+    assert json.loads((out / 'summary.json').read_text())['mission_completed'] is False
+    assert not run_mission.domain_in_use(DOMAIN)
