@@ -180,6 +180,12 @@ class Launcher:
             raise RunError(f'{path} is not an installed executable', EXIT_USAGE)
         return [path] + list(args)
 
+    def has(self, exe):
+        """Tell whether the install provides the executable ``exe``."""
+        if self.libexec and os.access(os.path.join(self.libexec, exe), os.X_OK):
+            return True
+        return False
+
     def environment(self, base):
         """Return the environment of the children (a forced install first on PYTHONPATH)."""
         env = dict(base)
@@ -585,7 +591,8 @@ class MissionRun:
             clock_ok = self.cfg.use_sim_time is False or (
                 clock_first is not None and t > clock_first)
             listening = self.node.count_subscribers('waypoints') > 0
-            if not missing and clock_ok and listening:
+            odom_ok = self.recorder.counts().get('odom', 0) > 0
+            if not missing and clock_ok and listening and odom_ok:
                 return True
             if now > deadline:
                 what = []
@@ -595,11 +602,39 @@ class MissionRun:
                     what.append('/clock not advancing')
                 if not listening:
                     what.append('nobody subscribes to waypoints')
+                if not odom_ok:
+                    what.append('no odom')
                 raise RunError('the graph did not come up within {:.0f} s ({})'.format(
                     self.cfg.startup_timeout, '; '.join(what)))
-            self.progress.show('waiting for the graph: {} of {} nodes{}'.format(
+            self.progress.show('waiting for the graph: {} of {} nodes{}{}'.format(
                 len(expected) - len(missing), len(expected),
-                '' if clock_ok else ', clock not running yet'))
+                '' if clock_ok else ', clock not running yet', '' if odom_ok else ', no odom'))
+
+    def _arm(self, timeout=20.0):
+        """Arm the (simulated) flight controller through the bridge's ``~/arm`` service."""
+        from std_srvs.srv import SetBool
+        client = self.node.create_client(SetBool, '/mavlink_bridge/arm')
+        deadline = time.monotonic() + timeout
+        last = 'the service did not appear'
+        while time.monotonic() < deadline:
+            if self.stop.signum is not None:
+                return False
+            self._check_procs()
+            if not client.service_is_ready():
+                self._spin(0.1)
+                continue
+            future = client.call_async(SetBool.Request(data=True))
+            while not future.done() and time.monotonic() < deadline:
+                self._spin(0.05)
+                self._check_procs()
+            if future.done() and future.result() is not None:
+                if future.result().success:
+                    self.stream.write('armed: {}\n'.format(future.result().message))
+                    return True
+                last = future.result().message
+            time.sleep(0.5)
+        raise RunError('could not arm the flight controller within {:.0f} s ({})'.format(
+            timeout, last))
 
     def _send_mission(self):
         from cdr_control.guidance import WaypointPath
@@ -667,7 +702,7 @@ class MissionRun:
             self.recorder = Recorder(self.node, cfg.out)
             self.recorder.listeners.append(self._on_message)
             self._start_nodes()
-            if self._wait_graph():
+            if self._wait_graph() and (not cfg.mavlink or self._arm()):
                 self.wall['startup'] = time.monotonic() - wall0
                 self._send_mission()
                 code = self._run_loop()
@@ -838,6 +873,7 @@ class RunConfig:
         self.stall_timeout = 20.0
         self.tail = 0.5
         self.use_sim_time = not self.mavlink
+        self.mavlink_port = free_udp_port() if self.mavlink else None
         self.extra_params = [os.path.abspath(p) for p in (args.params or [])]
         self.waypoints = [tuple(map(float, p)) for p in mission.waypoints]
         self.initial_domain = mission.initial_domain
@@ -914,7 +950,8 @@ class RunConfig:
             }),
         }
         if self.mavlink:
-            params['mavlink_bridge'] = dict(sim)
+            params['mavlink_bridge'] = dict(sim, connection='udpin:127.0.0.1:{}'.format(
+                self.mavlink_port))
         else:
             params['plant'] = plant_params(self)
         return {name: {'ros__parameters': values} for name, values in params.items()}
@@ -946,7 +983,11 @@ class RunConfig:
         if self.mavlink:
             out += mavlink_commands(self)
         for name in self.node_names():
-            out.append((name, self.launcher.command(name, ros_args)))
+            args = list(ros_args)
+            if name == 'mavlink_bridge':
+                # config/mavlink.yaml, then the run's file (the loopback port) after it.
+                args[3:3] = ['--params-file', os.path.join(self.config_dir, 'mavlink.yaml')]
+            out.append((name, self.launcher.command(name, args)))
         return out
 
     def wall_limit(self):
@@ -996,10 +1037,29 @@ def plant_params(cfg):
     }
 
 
+def free_udp_port():
+    """Return a UDP port on 127.0.0.1 that nothing is bound to right now."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sock.bind(('127.0.0.1', 0))
+        return sock.getsockname()[1]
+    finally:
+        sock.close()
+
+
 def mavlink_commands(cfg):
-    """Return the extra processes of a --mavlink run (the simulated flight controller)."""
-    raise RunError('--mavlink is not wired yet (the simulated flight controller has not '
-                   'landed)', EXIT_USAGE)
+    """
+    Return the extra process of a --mavlink run: the simulated flight controller.
+
+    ``fake_flight_controller`` (``cdr_sim.fake_fc``: ArduPilot Rover in Manual mode over
+    MAVLink, driving the plant of the run's scenario on the wall clock) sends to the bridge's
+    ``udpin`` on a free loopback port.
+    """
+    args = ['--port', str(cfg.mavlink_port), '--scenario', cfg.scenario_path,
+            '--seed', str(cfg.seed)]
+    if cfg.launcher.has('fake_flight_controller'):
+        return [('fake_fc', cfg.launcher.command('fake_flight_controller', args))]
+    return [('fake_fc', [sys.executable, '-m', 'cdr_sim.fake_fc'] + args)]
 
 
 def load_mission(name_or_path):
@@ -1089,6 +1149,9 @@ def build_config(args):
         raise RunError(f'--real-time-factor must be in (0, 100], got {rtf}', EXIT_USAGE)
     if args.domain_id is not None and not 0 <= args.domain_id <= 232:
         raise RunError(f'--domain-id must be in 0..232, got {args.domain_id}', EXIT_USAGE)
+    if args.mavlink and rtf != 1.0:
+        raise RunError('--mavlink runs on the wall clock: --real-time-factor must be 1',
+                       EXIT_USAGE)
     if args.seed is not None and args.seed < 0:
         raise RunError(f'--seed must be >= 0, got {args.seed}', EXIT_USAGE)
     for path in args.params or []:

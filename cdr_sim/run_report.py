@@ -17,7 +17,9 @@ functions (``cdr_sim.metrics``, the same functions as the paper reproduction):
   again leaving out ``grace`` seconds after each mode switch (the bounds are followed smoothly,
   so the state may be above a new, tighter bound for a moment after entering the water);
 - the terrain switches with their delay against the truth, missed and spurious switches, and
-  the fraction of the time the mode differed from the truth;
+  the fraction of the time the mode differed from the truth (times from the mission start;
+  without ``sim/terrain``, as over MAVLink, the truth is the scenario's map at the odometry
+  positions);
 - the fraction of commands at the actuator limit (``cmd/thrust``, ``cmd/torque``).
 
 Plots: ``path.png`` (the path over the terrain map, water shaded), ``cross_track.png``,
@@ -300,7 +302,8 @@ def compute_summary(run, grace=DEFAULT_GRACE):
     summary['terrain'] = {
         'switches': len(in_window),
         'truth_switches': len(truth_switches),
-        'pairs': [{k: (metrics.json_number(v) if k != 'to' else v) for k, v in p.items()}
+        'pairs': [{'to': p['to'], 't_truth': _rel(p['t_truth'], run.t_start),
+                   't_mode': _rel(p['t_mode'], run.t_start), 'delay': p['delay']}
                   for p in pairs],
         'missed': missed,
         'spurious': spurious,
@@ -329,6 +332,10 @@ def compute_summary(run, grace=DEFAULT_GRACE):
     summary['nodes'] = {k: {'exit': v.get('exit'), 'stopped_by': v.get('stopped_by')}
                         for k, v in info.get('nodes', {}).items()}
     return _clean(summary)
+
+
+def _rel(t, t0):
+    return None if t is None else t - t0
 
 
 def _map_domain(water, x, y):

@@ -286,6 +286,7 @@ def test_report_figures_on_a_run_with_known_answers(tmp_path):
     assert ter['switches'] == 1 and ter['truth_switches'] == 1
     assert ter['missed'] == 0 and ter['spurious'] == 0
     assert ter['pairs'][0]['delay'] == pytest.approx(t_mode - t_switch)
+    assert ter['pairs'][0]['t_truth'] == pytest.approx(t_switch - t_start)
     over = sum(1 for t in ts if t_mode <= t < 112.0 - 1e-9)
     assert summary['speed']['violation_samples'] == over
     assert summary['speed']['violation_episodes'] == 1
