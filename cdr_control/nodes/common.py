@@ -418,6 +418,11 @@ class DiagnosticsPublisher:
         self._pub = node.create_publisher(DiagnosticArray, '/diagnostics', DIAGNOSTICS_QOS)
         self._timer = node.create_timer(period, self.publish)
 
+    def set_period(self, period: float) -> None:
+        """Change the publishing period [s] (re-creates the timer)."""
+        self._node.destroy_timer(self._timer)
+        self._timer = self._node.create_timer(period, self.publish)
+
     def publish(self) -> None:
         """Call the status function and publish the result."""
         level, message, values = self._status()
