@@ -411,6 +411,8 @@ def format_progress(state):
     parts.append('mode={}'.format(state.get('mode') or '--'))
     if state.get('truth'):
         parts.append('(truth {})'.format(state['truth']))
+    if state.get('state') == 'stale':
+        parts.append('(guidance: odometry stale)')
     if state.get('done'):
         parts.append('DONE')
     return '  '.join(parts)
@@ -424,8 +426,11 @@ def parse_progress(text):
     """
     Read the guidance's progress message (JSON text on ``guidance/progress``).
 
-    Returns a dict with the keys found among ``segment`` / ``active_waypoint``,
-    ``n_waypoints``, ``done``, ``y_e``; an unreadable message gives an empty dict.
+    The guidance node publishes ``{"mission": n, "state": ..., "segment": k,
+    "active_waypoint": k + 1, "n_waypoints": N, "done": bool, "law": ...}``. Returns a dict
+    with ``waypoint`` (the waypoint approached), ``segment``, ``n_waypoints``, ``done`` and
+    ``state`` where present (negative indices, as before a mission, are left out); an
+    unreadable message gives an empty dict.
     """
     try:
         data = json.loads(text)
@@ -435,11 +440,11 @@ def parse_progress(text):
         return {}
     out = {}
     for key in ('active_waypoint', 'waypoint', 'target'):
-        if isinstance(data.get(key), int):
+        if isinstance(data.get(key), int) and data[key] >= 0:
             out['waypoint'] = data[key]
             break
     for key in ('segment', 'segment_index'):
-        if isinstance(data.get(key), int):
+        if isinstance(data.get(key), int) and data[key] >= 0:
             out['segment'] = data[key]
             if 'waypoint' not in out:
                 out['waypoint'] = data[key] + 1
@@ -450,6 +455,8 @@ def parse_progress(text):
             break
     if isinstance(data.get('done'), bool):
         out['done'] = data['done']
+    if isinstance(data.get('state'), str):
+        out['state'] = data['state']
     for key in ('y_e', 'cross_track_error'):
         if isinstance(data.get(key), (int, float)):
             out['y_e'] = float(data[key])
@@ -629,6 +636,7 @@ class MissionRun:
                 self._check_procs()
             if future.done() and future.result() is not None:
                 if future.result().success:
+                    self.progress.end()
                     self.stream.write('armed: {}\n'.format(future.result().message))
                     return True
                 last = future.result().message
