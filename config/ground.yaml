@@ -1,13 +1,20 @@
 # Ground-domain parameters (ROS 2 params file). Every domain-dependent value lives here.
 guidance:
   ros__parameters:
-    desired_speed: 2.0
+    # Domain-dependent values only (laws, gains and look-ahead are the same in both domains,
+    # as in the paper; their defaults are in the node). The terrain manager sets a section
+    # with set_parameters_atomically: desired_speed < speed_bound is checked on the new set.
+    desired_speed: 2.0      # u_d [m/s] (paper: 2 on the ground)
+    speed_bound: 2.5        # u_bar [m/s], cross-check of desired_speed
+    yaw_rate_bound: 2.5     # r_bar [rad/s], clips the psi_d rate (paper: 2.5 on the ground)
 speed_controller:
   ros__parameters:
-    desired_speed: 2.0
+    speed_bound: 2.5        # u_bar [m/s], followed smoothly (set_bound)
+    max_thrust: 25.0        # F_u limit [N] (ground drive limits, cdr_control.mixing)
 yaw_rate_controller:
   ros__parameters:
-    yaw_rate_bound: 2.5
+    yaw_rate_bound: 2.5     # r_bar [rad/s], followed smoothly (set_bound)
+    max_torque: 12.5        # T_r limit [N m] (ground drive limits)
 terrain_manager:
   ros__parameters:
     # The robot's belief of where the water is (odom frame); the same map in both files.

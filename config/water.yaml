@@ -1,13 +1,20 @@
 # Water-domain parameters (ROS 2 params file). Every domain-dependent value lives here.
 guidance:
   ros__parameters:
-    desired_speed: 1.0
+    # Domain-dependent values only (laws, gains and look-ahead are the same in both domains,
+    # as in the paper; their defaults are in the node). The terrain manager sets a section
+    # with set_parameters_atomically: desired_speed < speed_bound is checked on the new set.
+    desired_speed: 1.0      # u_d [m/s] (paper: 1 on the water)
+    speed_bound: 1.5        # u_bar [m/s] (our choice: the paper gives none for the water)
+    yaw_rate_bound: 1.5     # r_bar [rad/s] (paper: 1.5 on the water)
 speed_controller:
   ros__parameters:
-    desired_speed: 1.0
+    speed_bound: 1.5        # u_bar [m/s], followed smoothly (set_bound)
+    max_thrust: 15.0        # F_u limit [N] (water drive limits: paddle efficiency 0.6)
 yaw_rate_controller:
   ros__parameters:
-    yaw_rate_bound: 1.5
+    yaw_rate_bound: 1.5     # r_bar [rad/s], followed smoothly (set_bound)
+    max_torque: 7.5         # T_r limit [N m] (water drive limits)
 terrain_manager:
   ros__parameters:
     # The robot's belief of where the water is (odom frame); the same map in both files.
