@@ -458,6 +458,27 @@ def test_bad_input_is_refused_and_changes_nothing(law, index, bad):
     assert g.update(*good) == twin.update(*good)
 
 
+@pytest.mark.parametrize('index, bad, words', [
+    (0, 2e9, 'x must be within'), (1, -2e9, 'y must be within'),
+    (3, 2e3, 'u, v must be within'), (4, -2e3, 'u, v must be within'),
+    (5, 2e4, 'dt must be <='), (5, 0.0, 'dt must be > 0'), (2, math.inf, 'psi must be finite'),
+])
+def test_input_outside_the_domain_is_refused_with_its_name(index, bad, words):
+    args = [2.0, 1.0, 0.0, 2.0, -0.5, 0.01]
+    args[index] = bad
+    with pytest.raises(ValueError, match=words):
+        make_guidance('flos', DIAG).update(*args)
+
+
+@pytest.mark.parametrize('name', ['lookahead', 'gamma', 'yaw_rate_bound'])
+def test_parameters_above_the_limit_are_refused(name):
+    law = 'alos'
+    with pytest.raises(ValueError, match=f'{name} must be positive, finite and <= 1e'):
+        make_guidance(law, DIAG, **{name: 2e6})
+    with pytest.raises(ValueError, match='desired_speed'):
+        make_guidance(law, DIAG, desired_speed=2e3)
+
+
 def test_numpy_inputs_give_plain_float_outputs():
     g = make_guidance('flos', DIAG)
     args = [np.float32(2.0), np.float64(1.0), np.float32(0.1), np.float32(2.0),
@@ -479,23 +500,31 @@ def test_reset_gives_the_same_run_as_a_fresh_instance():
 
 # ----------------------------------------------------------------------- properties
 finite = st.floats(allow_nan=False, allow_infinity=False)
+# The whole input domain of update(): positions to +-1e9 m (huge y_e), any finite psi,
+# speeds to +-1e3 m/s (0 and reversing included), dt from 1e-12 s to 1e4 s.
 step = st.tuples(
-    st.floats(-1e7, 1e7),                      # x: huge cross-track errors included
-    st.floats(-1e7, 1e7),                      # y
-    st.floats(-1e4, 1e4),                      # psi, far from phi
-    st.one_of(st.just(0.0), st.floats(-50.0, 50.0)),     # u (0 and reversing)
-    st.one_of(st.just(0.0), st.floats(-50.0, 50.0)),     # v
-    st.one_of(st.floats(1e-9, 1e-3), st.floats(1e-3, 100.0)),   # dt tiny to large
+    st.one_of(st.floats(-1e9, 1e9), st.floats(-50.0, 50.0)),     # x
+    st.one_of(st.floats(-1e9, 1e9), st.floats(-50.0, 50.0)),     # y
+    st.one_of(st.floats(-1e4, 1e4), finite),                      # psi, far from phi
+    st.one_of(st.just(0.0), st.floats(-5.0, 5.0), st.floats(-1e3, 1e3)),     # u
+    st.one_of(st.just(0.0), st.floats(-5.0, 5.0), st.floats(-1e3, 1e3)),     # v
+    st.one_of(st.floats(1e-12, 1e-3), st.floats(1e-3, 1.0), st.floats(1.0, 1e4)),  # dt
 )
+gain = st.floats(1e-3, 1e6)
 
 
 @pytest.mark.parametrize('law', GUIDANCE_LAWS + ('elos*',))
 @settings(max_examples=200, deadline=None)
 @given(steps=st.lists(step, min_size=1, max_size=25),
        lookahead=st.floats(0.05, 50.0), bound=st.floats(0.01, 10.0),
-       at_end=st.sampled_from(['hold', 'stop', 'loop']))
-def test_no_law_returns_a_non_finite_value(law, steps, lookahead, bound, at_end):
+       at_end=st.sampled_from(['hold', 'stop', 'loop']), data=st.data())
+def test_no_law_returns_a_non_finite_value(law, steps, lookahead, bound, at_end, data):
     params = {'use_psid': True} if law == 'elos*' else {}
+    if data.draw(st.booleans(), label='random gains'):
+        names = [n for n in LAW_DEFAULTS[law.rstrip('*')] if n != 'use_psid']
+        params.update({n: data.draw(gain, label=n) for n in names})
+        if 'exponent' in params:
+            params['exponent'] = data.draw(st.floats(0.01, 0.99), label='exponent')
     g = make_guidance(law.rstrip('*'), [(0.0, 0.0), (30.0, 5.0), (-20.0, 40.0)],
                       lookahead=lookahead, yaw_rate_bound=bound, at_end=at_end, **params)
     for args in steps:

@@ -156,6 +156,7 @@ def test_numpy_array_mission_is_accepted():
     ([(0.0, 0.0), (1.0, 0.0), (1.0, 0.0), (2.0, 0.0)], 0.01, False, 'repeated consecutive'),
     ([(0.0, 0.0), (math.nan, 1.0)], 0.01, False, 'non-finite'),
     ([(0.0, 0.0), (1.0, math.inf)], 0.01, False, 'non-finite'),
+    ([(0.0, 0.0), (1.0, 2e9)], 0.01, False, 'beyond +-1e+09 m'),
     ([(0.0, 0.0), (1.0, 2.0, 3.0)], 0.01, False, 'exactly 2'),
     ([(0.0, 0.0), ('a', 1.0)], 0.01, False, 'non-numeric'),
     ([(0.0, 0.0), 5.0], 0.01, False, 'not an (x, y) pair'),

@@ -8,11 +8,13 @@ math.md section 3. No rclpy here.
 """
 
 from cdr_control.guidance.alos import ALOSGuidance
-from cdr_control.guidance.base import AT_END_MODES, GuidanceLaw, GuidanceOutput
+from cdr_control.guidance.base import AT_END_MODES, DT_LIMIT, GuidanceLaw, GuidanceOutput, \
+    PARAMETER_LIMIT, SPEED_LIMIT
 from cdr_control.guidance.elos import ELOSGuidance
 from cdr_control.guidance.flos import FESO, FLOSGuidance
 from cdr_control.guidance.los import LOSGuidance
-from cdr_control.guidance.waypoints import MissionError, PathState, WaypointPath
+from cdr_control.guidance.waypoints import MissionError, PathState, POSITION_LIMIT, \
+    WaypointPath
 
 GUIDANCE_LAWS = ('flos', 'los', 'alos', 'elos')
 
@@ -75,7 +77,7 @@ def make_guidance(law: str, waypoints, **params) -> GuidanceLaw:
     return cls(waypoints, **params)
 
 
-__all__ = ['ALOSGuidance', 'AT_END_MODES', 'COMMON_DEFAULTS', 'ELOSGuidance', 'FESO',
-           'FLOSGuidance', 'GUIDANCE_LAWS', 'GuidanceLaw', 'GuidanceOutput', 'LAW_DEFAULTS',
-           'LOSGuidance', 'MissionError', 'PathState', 'WaypointPath', 'guidance_class',
-           'make_guidance']
+__all__ = ['ALOSGuidance', 'AT_END_MODES', 'COMMON_DEFAULTS', 'DT_LIMIT', 'ELOSGuidance',
+           'FESO', 'FLOSGuidance', 'GUIDANCE_LAWS', 'GuidanceLaw', 'GuidanceOutput',
+           'LAW_DEFAULTS', 'LOSGuidance', 'MissionError', 'PARAMETER_LIMIT', 'POSITION_LIMIT',
+           'PathState', 'SPEED_LIMIT', 'WaypointPath', 'guidance_class', 'make_guidance']

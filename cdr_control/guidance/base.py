@@ -34,14 +34,42 @@ import numbers
 from typing import Sequence, Tuple
 
 from cdr_control.geometry import ssa
-from cdr_control.guidance.waypoints import MissionError, WaypointPath
+from cdr_control.guidance.waypoints import MissionError, POSITION_LIMIT, WaypointPath
 
 AT_END_MODES = ('hold', 'stop', 'loop')
 MAX_SUBSTEPS = 100
 DEFAULT_MAX_OBSERVER_STEP = 0.01
+#: The input domain of ``update`` (beyond it: ValueError). Wide enough for any real use
+#: (UTM coordinates, any vehicle, any message gap), narrow enough that no product inside
+#: the laws can overflow.
+SPEED_LIMIT = 1e3
+DT_LIMIT = 1e4
+#: Upper bound of every positive parameter (gains, lengths, bounds, time constants).
+PARAMETER_LIMIT = 1e6
 
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
+_INF = math.inf
+
+
+def _input_error(x, y, psi, u, v, dt) -> str:
+    """Return the message for an invalid ``update`` input, naming the offending value."""
+    values = {'x': x, 'y': y, 'psi': psi, 'u': u, 'v': v, 'dt': dt}
+    for name, value in values.items():
+        if isinstance(value, bool) or not isinstance(value, numbers.Real):
+            return f'guidance input {name} must be a number, got {value!r}'
+        if not math.isfinite(value):
+            return f'guidance input {name} must be finite, got {value!r}'
+    if not dt > 0.0:
+        return f'guidance input dt must be > 0, got {dt!r}'
+    if dt > DT_LIMIT:
+        return f'guidance input dt must be <= {DT_LIMIT:g} s, got {dt!r}'
+    for name in ('x', 'y'):
+        if abs(values[name]) > POSITION_LIMIT:
+            return (f'guidance input {name} must be within +-{POSITION_LIMIT:g} m, '
+                    f'got {values[name]!r}')
+    return (f'guidance inputs u, v must be within +-{SPEED_LIMIT:g} m/s, '
+            f'got u={u!r}, v={v!r}')
 
 
 @dataclass(slots=True)
@@ -100,6 +128,9 @@ def check_positive(name: str, value, upper_open: float = None) -> float:
     """
     Return ``value`` as a float if it is a positive finite number, else raise ValueError.
 
+    Gains and lengths are also capped at ``PARAMETER_LIMIT`` (1e6): far beyond any sensible
+    value (a larger one is a typo), and it keeps every product inside the laws finite.
+
     Parameters
     ----------
     name : str
@@ -107,7 +138,7 @@ def check_positive(name: str, value, upper_open: float = None) -> float:
     value : float
         The value to check.
     upper_open : float, optional
-        If given, the value must also be strictly below it.
+        If given, the value must be strictly below it (instead of <= ``PARAMETER_LIMIT``).
 
     Returns
     -------
@@ -119,21 +150,24 @@ def check_positive(name: str, value, upper_open: float = None) -> float:
         raise ValueError(f'{name} must be a number, got {value!r}')
     f = float(value)
     if upper_open is None:
-        if not (math.isfinite(f) and f > 0.0):
-            raise ValueError(f'{name} must be positive and finite, got {value!r}')
-    elif not (0.0 < f < upper_open):
+        if not 0.0 < f <= PARAMETER_LIMIT:
+            raise ValueError(f'{name} must be positive, finite and <= {PARAMETER_LIMIT:g}, '
+                             f'got {value!r}')
+    elif not 0.0 < f < upper_open:
         raise ValueError(f'{name} must be in the open interval (0, {upper_open:g}), '
                          f'got {value!r}')
     return f
 
 
-def check_non_negative(name: str, value) -> float:
-    """Return ``value`` as a float if it is finite and >= 0, else raise ValueError."""
+def check_non_negative(name: str, value, limit: float = None) -> float:
+    """Return ``value`` as a float if it is in [0, limit] (default ``PARAMETER_LIMIT``)."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise ValueError(f'{name} must be a number, got {value!r}')
+    limit = PARAMETER_LIMIT if limit is None else limit
     f = float(value)
-    if not (math.isfinite(f) and f >= 0.0):
-        raise ValueError(f'{name} must be non-negative and finite, got {value!r}')
+    if not 0.0 <= f <= limit:
+        raise ValueError(f'{name} must be non-negative, finite and <= {limit:g}, '
+                         f'got {value!r}')
     return f
 
 
@@ -204,7 +238,7 @@ class GuidanceLaw:
                  yaw_rate_bound: float = 2.5, at_end: str = 'hold',
                  rate_filter_tau: float = 0.02) -> None:
         self._delta = check_positive('lookahead', lookahead)
-        self._u_d = check_non_negative('desired_speed', desired_speed)
+        self._u_d = check_non_negative('desired_speed', desired_speed, SPEED_LIMIT)
         self._r_bar = check_positive('yaw_rate_bound', yaw_rate_bound)
         self._tau = check_positive('rate_filter_tau', rate_filter_tau)
         self._at_end = check_at_end(at_end)
@@ -232,7 +266,7 @@ class GuidanceLaw:
 
     @desired_speed.setter
     def desired_speed(self, value: float) -> None:
-        self._u_d = check_non_negative('desired_speed', value)
+        self._u_d = check_non_negative('desired_speed', value, SPEED_LIMIT)
 
     @property
     def yaw_rate_bound(self) -> float:
@@ -378,23 +412,22 @@ class GuidanceLaw:
         Raises
         ------
         ValueError
-            If an input is not finite or dt <= 0 (states are left unchanged).
+            If an input is not finite, dt <= 0, or an input is outside the domain the laws
+            are defined on: |x|, |y| <= ``POSITION_LIMIT`` (1e9 m), |u|, |v| <=
+            ``SPEED_LIMIT`` (1e3 m/s), dt <= ``DT_LIMIT`` (1e4 s). States are left unchanged.
 
         """
-        isfinite = math.isfinite
-        if not (isfinite(x) and isfinite(y) and isfinite(psi) and isfinite(u)
-                and isfinite(v) and isfinite(dt) and dt > 0.0):
-            raise ValueError(
-                f'guidance input must be finite with dt > 0, got x={x!r}, y={y!r}, '
-                f'psi={psi!r}, u={u!r}, v={v!r}, dt={dt!r}')
+        # Range tests are False for NaN and +-inf too: one pass checks both.
+        if not (-POSITION_LIMIT <= x <= POSITION_LIMIT and -POSITION_LIMIT <= y <= POSITION_LIMIT
+                and -SPEED_LIMIT <= u <= SPEED_LIMIT and -SPEED_LIMIT <= v <= SPEED_LIMIT
+                and 0.0 < dt <= DT_LIMIT and -_INF < psi < _INF):
+            raise ValueError(_input_error(x, y, psi, u, v, dt))
         # Plain floats from here on (no numpy scalar reaches an output).
         x = float(x)
         y = float(y)
         dt = float(dt)
         path = self._path
         x_e, y_e, switched = path._advance(x, y)
-        if not (isfinite(x_e) and isfinite(y_e)):
-            raise ValueError(f'position ({x}, {y}) is too far from the path to compute errors')
         if self._pending_switch:
             switched = True
             self._pending_switch = False
@@ -411,7 +444,7 @@ class GuidanceLaw:
             psi_d = self._law(x_e, y_e, phi, float(psi), float(u), float(v), dt, restart)
             if not -_PI <= psi_d < _PI:     # cheap pre-test; NaN fails it too
                 psi_d = ssa(psi_d)
-                if not isfinite(psi_d):
+                if not math.isfinite(psi_d):
                     raise ValueError('guidance produced a non-finite desired yaw')
             # Dirty derivative of the unwrapped psi_d, exact ZOH discretisation.
             if dt != self._dt_cached:
@@ -450,5 +483,6 @@ class GuidanceLaw:
                               (path._x0 + ahead * path._c, path._y0 + ahead * path._s))
 
 
-__all__ = ['AT_END_MODES', 'GuidanceLaw', 'GuidanceOutput', 'MissionError', 'check_positive',
-           'check_non_negative', 'substeps']
+__all__ = ['AT_END_MODES', 'DT_LIMIT', 'GuidanceLaw', 'GuidanceOutput', 'MissionError',
+           'PARAMETER_LIMIT', 'POSITION_LIMIT', 'SPEED_LIMIT', 'check_non_negative',
+           'check_positive', 'substeps']

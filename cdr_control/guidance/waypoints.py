@@ -22,10 +22,10 @@ length). With ``loop=True`` a closing segment from the last waypoint back to the
 added (unless the last point already repeats the first) and the path never ends.
 
 A mission is refused with ``MissionError`` (a ``ValueError``) when it has non-finite
-coordinates, fewer than two distinct points, repeated consecutive points, an acceptance
-radius that is not positive and finite, or an acceptance radius at or above the shortest
-segment (Fossen's MSS rule: with R >= a segment length the switch could skip a segment
-unseen).
+coordinates or coordinates beyond +-``POSITION_LIMIT`` (1e9 m), fewer than two distinct
+points, repeated consecutive points, an acceptance radius that is not positive and finite,
+or an acceptance radius at or above the shortest segment (Fossen's MSS rule: with R >= a
+segment length the switch could skip a segment unseen).
 """
 
 from dataclasses import dataclass
@@ -36,6 +36,11 @@ from typing import Iterable, List, Sequence, Tuple
 from cdr_control.geometry import ssa
 
 Point = Tuple[float, float]
+
+#: Waypoint and position coordinates must be within +-POSITION_LIMIT (m): 25 times the
+#: Earth's circumference, so any real frame (UTM included) fits, and no product of
+#: coordinates in the errors or the observers can overflow.
+POSITION_LIMIT = 1e9
 
 
 class MissionError(ValueError):
@@ -93,6 +98,9 @@ def _as_point(index: int, point) -> Point:
         c = float(c)
         if not math.isfinite(c):
             raise MissionError(f'waypoint {index} has a non-finite coordinate: {point!r}')
+        if abs(c) > POSITION_LIMIT:
+            raise MissionError(f'waypoint {index} has a coordinate beyond '
+                               f'+-{POSITION_LIMIT:g} m: {point!r}')
         values.append(c)
     return (values[0], values[1])
 
@@ -305,11 +313,12 @@ class WaypointPath:
         Raises
         ------
         ValueError
-            If x or y is not finite.
+            If x or y is not finite or beyond +-``POSITION_LIMIT``.
 
         """
-        if not (math.isfinite(x) and math.isfinite(y)):
-            raise ValueError(f'position must be finite, got ({x}, {y})')
+        if not (-POSITION_LIMIT <= x <= POSITION_LIMIT and -POSITION_LIMIT <= y <= POSITION_LIMIT):
+            raise ValueError(f'position must be finite and within +-{POSITION_LIMIT:g} m, '
+                             f'got ({x}, {y})')
         self._advance(float(x), float(y))
         return self.state()
 
