@@ -103,7 +103,7 @@ PAPER_CONTROL_TEXT = {
              'ASMIBC without adaptation about 0.05 m/s static error.',
     'yaw_ground': 'ASMIBC and PID follow the yaw; SMC 0.3 rad and IBC 0.4 rad static error; '
                   'ASMIBC without adaptation about 0.1 rad/s yaw-rate error; ASMIBC and IBC '
-                  'keep |r| < 2.5 rad/s, SMC and PID exceed it.',
+                  'keep abs(r) < 2.5 rad/s, SMC and PID exceed it.',
     'yaw_water': 'ASMIBC with and without adaptation follow and stay inside 1.5 rad/s; SMC and '
                  'IBC about 0.2 rad static error; PID converges slowly; IBC cannot constrain '
                  'the yaw rate with the input limit.',
@@ -127,7 +127,7 @@ CHOICES = [
     ('Max y_e 0-15 s', 'Read as the crossing overshoot (the largest y_e on the side opposite '
                        'to the start): the paper reports 0 for LOS with a 0.7 m initial '
                        'offset, which only this reading gives.'),
-    ('Convergence time', 'Time until |y_e| < 0.01 m for the rest of the window (settle '
+    ('Convergence time', 'Time until abs(y_e) < 0.01 m for the rest of the window (settle '
                          'time); after the drift this is the only meaningful reading.'),
     ('Yaw time', 'Time until the planned heading psi_d stays within 0.05 rad of the ideal '
                  'heading (Case 1: 0.785, then 1.0304 rad; Case 2: the segment angle). The '
@@ -484,11 +484,11 @@ def check_claims(results: Mapping, logs: Optional[Mapping] = None) -> list:
         end = float(log.t[-1])
         offset = M.mean_abs_in_window(log.t, log.y_e, end - 3.0, end)
         add('LOS keeps a cross-track offset near 0.5 m after the drift (paper: 0.5164 m)',
-            f'{offset:.3f} m (mean |y_e| over the last 3 s)', abs(offset - 0.5) < 0.1)
+            f'{offset:.3f} m (mean abs(y_e) over the last 3 s)', abs(offset - 0.5) < 0.1)
     for law in ('ELOS', 'ALOS', 'FLOS'):
         if law in c1:
             t = c1[law]['t_converge_15_28']
-            add(f'{law} removes the cross-track error after the drift (|y_e| < 0.01 m)',
+            add(f'{law} removes the cross-track error after the drift (abs(y_e) < 0.01 m)',
                 'never' if t is None else f'after {t:.2f} s', t is not None)
     if all(k in c1 for k in GUIDANCE):
         fastest = min(GUIDANCE, key=lambda k: _inf(c1[k]['t_converge_0_15']))
@@ -554,9 +554,9 @@ def _fmt(value, key: str = '') -> str:
 
 _CASE1_LABELS = {
     'std_ye_0_15': '0-15 s, std y_e (m)', 'max_ye_0_15': '0-15 s, max y_e (m) [crossing]',
-    't_converge_0_15': '0-15 s, time to |y_e| < 0.01 m (s)',
-    'std_ye_15_28': '15-28 s, std y_e (m)', 'max_ye_15_28': '15-28 s, max |y_e| (m)',
-    't_converge_15_28': '15-28 s, time to |y_e| < 0.01 m (s)',
+    't_converge_0_15': '0-15 s, time to abs(y_e) < 0.01 m (s)',
+    'std_ye_15_28': '15-28 s, std y_e (m)', 'max_ye_15_28': '15-28 s, max abs(y_e) (m)',
+    't_converge_15_28': '15-28 s, time to abs(y_e) < 0.01 m (s)',
     't_yaw_0_15': '0-15 s, time to the ideal yaw 0.785 rad (s)',
     't_yaw_15_28': '15-28 s, time to the ideal yaw 1.031 rad (s)',
     'overshoot_0_15': '0-15 s, yaw overshoot (0.785 rad)',
@@ -600,7 +600,8 @@ _UNITS = {'second_order': ('x1 error', 'x2', 'u'), 'speed': ('m/s', 'm/s', 'N'),
 
 
 def write_markdown(path: str, results: Mapping, claims: list, figures: Mapping,
-                   segments: Mapping, wall: float, mc_section: str = '') -> None:
+                   segments: Mapping, wall: float, mc_section: str = '',
+                   extra: Optional[Mapping] = None) -> None:
     """
     Write results.md: the tables side by side, the claims, the choices, the reading.
 
@@ -620,6 +621,8 @@ def write_markdown(path: str, results: Mapping, claims: list, figures: Mapping,
         Wall time of the runs [s].
     mc_section : str
         Markdown of the Monte Carlo study (optional).
+    extra : mapping, optional
+        ``extra_figures`` output for the reading.
 
     """
     c1, c2, paper = results['case1'], results['case2'], results['paper']
@@ -684,57 +687,195 @@ def write_markdown(path: str, results: Mapping, claims: list, figures: Mapping,
     out += ['', '## Choices the paper leaves open', '', '| item | choice |', '|---|---|']
     for item, text in CHOICES:
         out.append(f'| {item} | {text} |')
-    out += ['', '## Reading', '', reading(results, claims), '']
+    out += ['', '## Reading', '', reading(results, claims, extra), '']
     if mc_section:
         out += [mc_section, '']
     with open(path, 'w', encoding='utf-8') as f:
         f.write('\n'.join(out))
 
 
-def reading(results: Mapping, claims: list) -> str:
-    """Return the honest reading of the comparison, from the numbers (markdown)."""
+def _rank(rows: Mapping, key: str, laws) -> list:
+    return sorted((law for law in laws if law in rows), key=lambda k: _inf(rows[k][key]))
+
+
+def extra_figures(logs: Mapping, scenarios: Mapping) -> dict:
+    """
+    Return figures for the reading that are not results.json keys (from the logs).
+
+    The overshoot of the real heading psi (beside the planned psi_d of Table 2) and the yaw
+    limit cycle of FLOS at p = 0.5 (peak-to-peak psi_d and r in 8-14 s, where the robot is
+    on the line) against a run with p = 0.7.
+
+    Parameters
+    ----------
+    logs : mapping
+        The run logs of ``run_all``.
+    scenarios : mapping
+        The scenarios of ``run_all``.
+
+    Returns
+    -------
+    dict
+        ``psi_overshoot`` per law and window, ``limit_cycle`` per exponent.
+
+    """
+    out = {'psi_overshoot': {}, 'limit_cycle': {}}
+    sc = scenarios.get('case1')
+    c1 = logs.get('case1', {})
+    if not sc or not c1:
+        return out
+    (a0, a1), (b0, b1) = sc.windows
+    h0 = _heading_at(sc, a0)
+    h1 = _heading_at(sc, b0)
+    for law, log in c1.items():
+        out['psi_overshoot'][law] = {
+            '0_15': M.overshoot(log.t, log.psi, h0, sc.start[2], a0, a1, angle=True),
+            '15_28': M.overshoot(log.t, log.psi, h1, h0, b0, b1, angle=True)}
+
+    def cycle(log):
+        _, pd = M.window(log.t, log.psi_d, 8.0, 14.0)
+        _, r = M.window(log.t, log.r, 8.0, 14.0)
+        if not pd.size:
+            return None
+        return {'psi_d_p2p': float(np.ptp(pd)), 'r_p2p': float(np.ptp(r))}
+    if 'FLOS' in c1 and sc.duration >= 14.0:
+        out['limit_cycle']['0.5'] = cycle(c1['FLOS'])
+        log = run_mission(sc.with_changes(duration=14.0), 'flos',
+                          guidance_params={'exponent': 0.7})
+        out['limit_cycle']['0.7'] = cycle(log)
+    return out
+
+
+def reading(results: Mapping, claims: list, extra: Optional[Mapping] = None) -> str:
+    """
+    Return the reading of the comparison, written from the numbers (markdown).
+
+    Parameters
+    ----------
+    results : mapping
+        The results.json content.
+    claims : list
+        ``check_claims`` output.
+    extra : mapping, optional
+        ``extra_figures`` output.
+
+    Returns
+    -------
+    str
+        Markdown bullet points.
+
+    """
     c1, c2, paper = results['case1'], results['case2'], results['paper']
+    p1, p2 = paper['case1'], paper['case2']
+    extra = extra or {}
     lines = []
     held = [c for c in claims if c['holds']]
-    lines.append(f'- {len(held)} of {len(claims)} checked claims hold with our code.')
-    if 'LOS' in c1 and 'FLOS' in c1:
+    failed = [c['claim'] for c in claims if not c['holds']]
+    lines.append(f'- {len(held)} of {len(claims)} checked claims hold with our code'
+                 + (f'; not: {"; ".join(failed)}.' if failed else '.'))
+    laws = [law for law in GUIDANCE if law in c1]
+    if 'LOS' in c1:
         lines.append(
-            f'- Drift: LOS keeps an offset (max |y_e| {_fmt(c1["LOS"]["max_ye_15_28"])} m, '
-            f'paper {paper["case1"]["LOS"]["max_ye_15_28"]} m): the offset is set by the '
-            'geometry, Delta tan(beta) = 2 x 0.25 = 0.5 m, so both agree. The observer laws '
-            'remove it; how fast depends on the observer gains and, in closed loop, on the yaw '
-            'loop: our FLOS settles after '
-            f'{_fmt(c1["FLOS"]["t_converge_15_28"])} s (paper 2.784 s).')
+            f'- Drift: LOS keeps an offset (max abs(y_e) {_fmt(c1["LOS"]["max_ye_15_28"])} m '
+            f'after 15 s, paper {p1["LOS"]["max_ye_15_28"]} m). The offset is geometric: in '
+            'steady state psi = phi - beta and LOS has psi_d = phi - atan(y_e / Delta), so '
+            'y_e = -Delta tan(beta) = -2 x 0.5 / 2 = -0.5 m, whatever the loop; ours and the '
+            "paper's agree.")
+    if laws:
+        ours = _rank(c1, 't_converge_0_15', laws)
+        theirs = _rank(p1, 't_converge_0_15', laws)
         lines.append(
-            "- The paper's Table 2 gives FLOS a max |y_e| of 0.3629 m after the drift while "
-            'its text says "about 0.12 m" and ALOS "about 0.4 m": the ALOS and FLOS entries '
-            'of that row look swapped in the paper. We compare against the table as printed.')
+            f'- Case 1, 0-15 s convergence: ours ranks {" < ".join(ours)}, the paper '
+            f'{" < ".join(theirs)}' + (' (the same order)' if ours == theirs else '')
+            + '. Our absolute times differ by '
+            + ', '.join(f'{law} {_delta(c1[law]["t_converge_0_15"], p1[law]["t_converge_0_15"])}'
+                        for law in laws)
+            + ': the robot starts with heading 0 and turns through the bounded yaw loop '
+            '(2.5 rad/s), and the paper does not say whether its guidance study did.')
+        obs = [law for law in ('ELOS', 'ALOS', 'FLOS') if law in c1]
+        ours = _rank(c1, 't_converge_15_28', obs)
+        theirs = _rank(p1, 't_converge_15_28', obs)
         lines.append(
-            '- Yaw times: we measure the planned heading psi_d within 0.05 rad of the ideal '
-            'heading. With Delta = 2 m that band is reached at |y_e| of about 0.1 m, so our '
-            'yaw times come before our y_e convergence times, the other way round from the '
-            'paper (which does not state its band); the order between the laws is the '
-            'comparable part.')
+            f'- After the drift: ours ranks {" < ".join(ours)}, the paper '
+            f'{" < ".join(theirs)}. FLOS max abs(y_e) is '
+            f'{_fmt(c1.get("FLOS", {}).get("max_ye_15_28"))} m in ours; the paper\'s Table 2 '
+            'gives 0.3629 m while its text says "about 0.12 m" for FLOS and "about 0.4 m" for '
+            'ALOS (0.1154 in the table): the ALOS and FLOS entries of that row look swapped in '
+            'the paper. We compare with the table as printed.')
+        faster = [law for law in laws if c1[law]['t_yaw_0_15'] is not None
+                  and p1[law]['t_yaw_0_15'] is not None
+                  and c1[law]['t_yaw_0_15'] < p1[law]['t_yaw_0_15']]
         lines.append(
-            '- Overshoot of psi_d at the start is set by the initial offset (0.71 m right of '
-            "the line) and the observers' initial estimates: ELOS starts with "
-            'g_hat = k y_e(0), the "large initial observation error" the paper describes, and '
-            'shows the largest overshoot in ours as in the paper.')
-    if c2:
+            f"- Yaw times: ours are shorter than the paper's for {len(faster)} of {len(laws)} "
+            'laws. We time the planned heading psi_d into a 0.05 rad band; with Delta = 2 m '
+            'LOS enters it at abs(y_e) of about 0.1 m, before y_e converges, while the paper '
+            'reports yaw times after its y_e times: its band (not stated for Case 1) must be '
+            'tighter, or it timed the real heading. The order between the laws is the '
+            'comparable part: ours ranks '
+            + ' < '.join(_rank(c1, 't_yaw_0_15', laws)) + ', the paper '
+            + ' < '.join(_rank(p1, 't_yaw_0_15', laws)) + '.')
+        big_o = max(laws, key=lambda k: _inf(c1[k]['overshoot_0_15'], -1.0))
+        big_p = max(laws, key=lambda k: _inf(p1[k]['overshoot_0_15'], -1.0))
+        po = extra.get('psi_overshoot', {})
+        real = ', '.join(f'{law} {_fmt(po[law]["0_15"], "overshoot")} / '
+                         f'{_fmt(po[law]["15_28"], "overshoot")}' for law in laws if law in po)
         lines.append(
-            "- Case 2 depends on the hexagon's size, which the paper does not give: the "
-            'standard deviation of y_e over 70 s mixes the initial 3 m offset with the '
-            'corner transients, so absolute values differ; convergence after a switch '
-            'follows the corner geometry.')
+            f'- Overshoot of psi_d at the start: largest for {big_o} in ours, {big_p} in the '
+            "paper. It is set by the initial 0.71 m offset and the observers' initial "
+            'estimates (ELOS starts with g_hat = k y_e(0), the "large initial observation '
+            'error" the paper describes). After the drift our FLOS psi_d overshoots '
+            f'{_fmt(c1.get("FLOS", {}).get("overshoot_15_28"), "overshoot")} (paper 5.5 %): the '
+            'FESO (l1 = 2, l2 = 5) sees the drift within a few tenths of a second and plans a '
+            'short heading spike; the real heading, filtered by the yaw loop, overshoots less'
+            + (f' (real-heading overshoot 0-15 s / 15-28 s: {real})' if real else '') + '.')
+    lc = extra.get('limit_cycle', {})
+    if lc.get('0.5') and lc.get('0.7'):
+        lines.append(
+            f'- FLOS at p = 0.5 (our choice; the paper gives no p) shows a small yaw limit '
+            f'cycle on the line: psi_d {lc["0.5"]["psi_d_p2p"]:.4f} rad and r '
+            f'{lc["0.5"]["r_p2p"]:.3f} rad/s peak to peak (8-14 s); with p = 0.7 it is '
+            f'{lc["0.7"]["psi_d_p2p"]:.4f} rad and {lc["0.7"]["r_p2p"]:.3f} rad/s. The '
+            'k_y abs(y_e)^p term has an infinite slope at y_e = 0 for p < 1, which the '
+            'discrete loop turns into chatter; it stays far below the 0.01 m y_e tolerance.')
+    laws2 = [law for law in GUIDANCE if law in c2]
+    if laws2:
+        ours = _rank(c2, 't_converge_0_15', laws2)
+        theirs = _rank(p2, 't_converge_0_15', laws2)
+        lines.append(
+            f'- Case 2, 0-15 s convergence: ours ranks {" < ".join(ours)}, the paper '
+            f'{" < ".join(theirs)}. The standard deviation of y_e over 70 s (ours '
+            + ', '.join(f'{law} {_fmt(c2[law]["std_ye"])}' for law in laws2)
+            + ' m) mixes the initial 3 m offset with the corner transients, so it depends on '
+            "the hexagon's size, which the paper does not give (our sides: 32 m and 16 m); the "
+            'per-segment convergence after a switch depends on the turn angle (45 or 90 '
+            'degrees), not on the size.')
     ctrl = results.get('control', {})
     if ctrl:
+        for name, rows in ctrl.items():
+            over = [law for law, r in rows.items() if r['bound_exceeded']]
+            inside = [law for law, r in rows.items() if not r['bound_exceeded']]
+            detail = ', '.join(f'{law} {_fmt(rows[law]["max_abs_state"])}' for law in over)
+            lines.append(
+                f'- {name}: inside the bound {rows[next(iter(rows))]["bound"]:g}: '
+                f'{", ".join(inside) or "none"}; exceeded: '
+                + (f'{detail} (max abs state)' if over else 'none')
+                + '; steady error ' + ', '.join(f'{law} {_fmt(r["steady_error"])}'
+                                                for law, r in rows.items()) + '.')
         lines.append(
-            '- Control: the bounds hold for ASMIBC in every scenario (the barrier plus the '
-            'adaptive sliding gain); IBC with a constant set point degenerates to a '
-            'proportional law and, without the disturbance estimate, keeps a static error, '
-            'as the paper says. Our SMC and PID use our own gains (the paper gives none), so '
-            'whether they exceed a bound depends on those gains more than on the laws.')
+            '- The controller gains are ours (the paper gives none) and the same in every '
+            'scenario, as in the paper. IBC with a constant set point degenerates to a '
+            'proportional law without a disturbance estimate and keeps a static error, as the '
+            'paper says. Whether SMC and PID exceed a bound depends on their gains more than '
+            'on the laws: PID was tuned for tracking, not for the bound. The static errors '
+            'the paper quotes (SMC 1.5 on the second-order plant, 0.3 rad on the ground) come '
+            'from its own gains and cannot be compared one to one.')
     return '\n'.join(lines)
+
+
+def _delta(ours, theirs) -> str:
+    if ours is None or theirs is None:
+        return 'n/a'
+    return f'{ours - theirs:+.2f} s'
 
 
 def reproduce(out_dir: str = os.path.join('runs', 'reproduce'), plots: bool = True,
@@ -776,6 +917,7 @@ def reproduce(out_dir: str = os.path.join('runs', 'reproduce'), plots: bool = Tr
     run = run_all(case_durations, control_duration_scale, verbose=verbose)
     results = build_results(run)
     claims = check_claims(results, run['logs'])
+    extra = extra_figures(run['logs'], run['scenarios'])
     figures = {}
     if plots:
         from cdr_sim import plots as P
@@ -796,7 +938,7 @@ def reproduce(out_dir: str = os.path.join('runs', 'reproduce'), plots: bool = Tr
     with open(os.path.join(out_dir, 'results.json'), 'w', encoding='utf-8') as f:
         json.dump(results, f, indent=2, allow_nan=False)
     write_markdown(os.path.join(out_dir, 'results.md'), results, claims, figures,
-                   run['segments'], run['wall'], mc_section)
+                   run['segments'], run['wall'], mc_section, extra)
     if verbose:
         print(f'cdr_sim.reproduce: {len(claims)} claims checked, '
               f'{sum(c["holds"] for c in claims)} hold:', flush=True)

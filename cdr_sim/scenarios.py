@@ -745,7 +745,7 @@ def case2() -> MissionScenario:
 
 def cross_domain() -> MissionScenario:
     """Ground -> water -> ground round trip with the paper's disturbances and a cross current."""
-    water_surge = ChannelDisturbance(-1.0, dist.PAPER_STD['water']['u'])
+    water_surge = ChannelDisturbance(-0.5, dist.PAPER_STD['water']['u'])
     return MissionScenario(
         name='cross_domain',
         description=(
@@ -753,9 +753,10 @@ def cross_domain() -> MissionScenario:
             'across the shore (x = 25 m) onto the lake, turn north, come back west and return '
             'to the start. Ground: 2 m/s, yaw-rate bound 2.5 rad/s, surge -0.5 and yaw +5 '
             'random disturbances (paper means). Water: 1 m/s, 1.5 rad/s, yaw -5 rad/s^2 '
-            '(paper), surge -1 m/s^2 (the paper lumps the water resistance into its -3; the '
-            '3-DOF plant models the hydrodynamic drag itself, so only the remainder is '
-            'applied), and a 0.3 m/s cross current to the north.'),
+            '(paper), surge -0.5 m/s^2 (the paper lumps the water resistance into its -3; '
+            'the 3-DOF plant models the hydrodynamic drag itself, and the paddles give only '
+            '15 N, so a residual like the ground one is applied), and a 0.3 m/s cross '
+            'current to the north.'),
         start=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
         waypoints=((0.0, 0.0), (40.0, 0.0), (40.0, 12.0), (0.0, 12.0), (0.0, 0.0)),
         duration=90.0,
@@ -778,7 +779,7 @@ def water_current() -> MissionScenario:
             'On water the whole time: a lawn-mower survey (legs of 20 m, 8 m apart) at '
             '1 m/s against a 0.5 m/s current to the north (across the long legs, along the '
             'short ones), with the water yaw disturbance of the paper (-5 rad/s^2) and a '
-            'residual surge disturbance of -1 m/s^2.'),
+            'residual surge disturbance of -0.5 m/s^2 (see cross_domain).'),
         start=(0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
         waypoints=((0.0, 0.0), (20.0, 0.0), (20.0, 8.0), (0.0, 8.0), (0.0, 16.0),
                    (20.0, 16.0)),
@@ -786,7 +787,7 @@ def water_current() -> MissionScenario:
         water=(((-50.0, -50.0), (70.0, -50.0), (70.0, 70.0), (-50.0, 70.0)),),
         disturbances={
             'water': DomainDisturbance(
-                u=ChannelDisturbance(-1.0, dist.PAPER_STD['water']['u']),
+                u=ChannelDisturbance(-0.5, dist.PAPER_STD['water']['u']),
                 r=ChannelDisturbance(dist.PAPER_MEAN['water']['r'],
                                      dist.PAPER_STD['water']['r'])),
         },
