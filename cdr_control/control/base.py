@@ -10,17 +10,25 @@ non-finite or absurdly large values, and the diagnostics dictionary, built only 
 Bound follower **[choice]**: ``set_bound(b)`` sets a target; the effective bound used by
 the barrier moves towards it at a rate limit of ``bound_rate`` (state units per second,
 default 2: a 2.5 -> 1.5 rad/s domain switch takes 0.5 s). While tightening, the effective
-bound never goes below ``BOUND_FLOOR`` (1.02) times the measured |state|: it waits for the
-controller to pull the state in rather than putting the state beyond the barrier. Loosening
-is rate limited the same way (the barrier gain K changes smoothly both ways).
+bound does not go below ``BOUND_FLOOR`` (1.02) times the measured |state|: it waits for the
+controller to pull the state in rather than putting the state beyond the barrier. ASMIBC
+pulls it in at once (alpha1 is saturated at 0.96 of the effective bound, below the state).
+A law that cannot (IBC or a baseline with a static error, an actuator at its limit) would
+hold the old bound for ever, so the bound still creeps down at ``BOUND_CREEP`` (0.1) times
+``bound_rate``; if it then passes the state, the soft-constraint fallback pushes the state
+in. The target is reached in at most (b_old - b_new) / (0.1 bound_rate), 5 s for
+2.5 -> 1.5 at the default rate. Loosening is rate limited as well (the barrier gain K
+changes smoothly both ways).
 """
 
 import math
 
 #: Largest accepted time step [s]; larger, negative or non-finite dt is refused.
 DT_MAX = 1.0e6
-#: While tightening, the effective bound stays >= BOUND_FLOOR * |state|.
+#: While tightening, the effective bound stays >= BOUND_FLOOR * |state| ...
 BOUND_FLOOR = 1.02
+#: ... but still creeps down at BOUND_CREEP * bound_rate.
+BOUND_CREEP = 0.1
 #: Finite inputs larger than this (in magnitude) are clamped to it before the law runs.
 INPUT_CLAMP = 1.0e100
 #: The soft-constraint fallback pushes the state towards this fraction of the bound.
@@ -177,7 +185,8 @@ class ControllerBase:
         immediate : bool
             Jump to the new bound at once (for a controller that is not running yet).
             By default the effective bound ramps at ``bound_rate`` and, while tightening,
-            never below 1.02 times the measured |state| (see the module docstring).
+            waits above 1.02 times the measured |state|, creeping on at a tenth of the
+            rate (see the module docstring).
 
         Raises
         ------
@@ -201,7 +210,14 @@ class ControllerBase:
                 nb = target
             floor = BOUND_FLOOR * abs_state
             if nb < floor:
+                # Wait for the law to pull the state in, but creep on: a law that cannot
+                # (a static error) must not hold the old bound for ever.
                 nb = floor if floor < b else b
+                creep = b - BOUND_CREEP * step
+                if nb > creep:
+                    nb = creep
+                if nb < target:
+                    nb = target
         else:
             nb = b + step
             if nb > target:
