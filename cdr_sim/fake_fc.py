@@ -46,6 +46,7 @@ cdr_sim.fake_fc``); it talks to the bridge's default ``udpin:127.0.0.1:14550`` w
 """
 
 import argparse
+from collections import deque
 import math
 import select
 import signal
@@ -248,7 +249,9 @@ class FakeFlightController:
         self.rejected: Dict[str, int] = {}
         self.ignored: Dict[str, int] = {}
         self.acks: Dict[int, int] = {}
-        self.command_times = []           # receive times of accepted drive commands
+        #: (receive time, type, a, b) of every accepted drive command: a, b = throttle,
+        #: steering (or left, right in RC passthrough).
+        self.history = deque(maxlen=20000)
         self.last_command = None          # (type, fields, receive time)
 
     def _count(self, table: Dict[str, int], name: str) -> None:
@@ -415,9 +418,7 @@ class FakeFlightController:
         self.override_time = now
         self.override_source = kind
         self._override_active = True
-        self.command_times.append(now)
-        if len(self.command_times) > 10000:
-            del self.command_times[:5000]
+        self.history.append((now, kind, value[0], value[1]))
         self.last_command = (kind, fields, now)
 
     def _ack(self, msg, result: int) -> None:

@@ -313,13 +313,14 @@ class CommandTracker:
         for item in list(self.queue):
             if item.command in in_flight:
                 continue
-            in_flight.add(item.command)
             wait = self.retry_interval * (2 if item.extended else 1)
             if item.sent_at is not None and now - item.sent_at < wait:
+                in_flight.add(item.command)
                 continue
             if item.attempts >= self.attempts:
                 self._finish(item, RESULT_TIMEOUT, -1)
                 continue
+            in_flight.add(item.command)
             item.attempts += 1
             item.extended = False
             item.sent_at = now

@@ -158,8 +158,8 @@ def config_problem(values: Dict[str, Any]) -> Optional[str]:
 class MavlinkBridgeNode(Node):
     """The mavlink_bridge node (see the module docstring)."""
 
-    def __init__(self) -> None:
-        super().__init__(NODE_NAME)
+    def __init__(self, **kwargs) -> None:
+        super().__init__(NODE_NAME, **kwargs)
         self._table = None
         self.params = common.ParameterTable(self, SPECS, validate=self._validate,
                                             apply=self._apply)
