@@ -145,6 +145,8 @@ def test_speed_asmibc_and_ibc_hand_worked():
     c.reset()
     c.update(2.0, 3.0, DT)
     assert c.diagnostics()['desired_speed'] == pytest.approx(2.4)
+    assert c.diagnostics()['tracking_error'] == pytest.approx(-1.0)
+    assert c.diagnostics()['barrier_error'] == pytest.approx(-0.4)
     ibc = make_speed_controller('ibc', mass=6.5, speed_bound=2.5, max_thrust=1e3, k_u1=10.0)
     assert ibc.update(u, ud, DT) == pytest.approx(6.5 * -10.0 * e)
     assert ibc.update(u, ud, DT, desired_accel=ud_dot) == pytest.approx(
@@ -538,8 +540,8 @@ def test_diagnostics_keys_and_reset(loop, law):
         _call(loop, c, 0.2, 0.5, DT, 0.1)
     d = c.diagnostics()
     assert CONTRACT_KEYS <= set(d)
-    for key in CONTRACT_KEYS:
-        assert isinstance(d[key], (float, bool)), key
+    for key, value in d.items():
+        assert isinstance(value, (float, bool)), key
     assert d['bound_margin'] == pytest.approx(d['bound'] - abs(0.2 if loop == 'speed' else 0.5))
     first = FACTORIES[loop](law)
     want = _call(loop, first, 0.2, 0.5, DT, 0.1)

@@ -336,7 +336,7 @@ class SpeedASMIBC(ControllerBase):
     """
 
     __slots__ = ('mass', 'k1', 'k3', 'k_h', 'gamma', 'eta_max', 'k_soft', 'adaptive',
-                 'soft_constraint', '_inv_kh', '_desired')
+                 'soft_constraint', '_inv_kh', '_desired', '_e')
 
     def __init__(self, mass: float = 6.5, speed_bound: float = 2.5, max_thrust: float = 25.0,
                  *, k1: float = 10.0, k3: float = 5.0, k_h: float = 2.5, gamma: float = 30.0,
@@ -357,6 +357,7 @@ class SpeedASMIBC(ControllerBase):
         self.adaptive = bool(adaptive)
         self.soft_constraint = bool(soft_constraint)
         self._desired = 0.0
+        self._e = 0.0
 
     def update(self, speed: float, desired_speed: float, dt: float,
                desired_accel: float = 0.0, nominal_accel: float = 0.0) -> float:
@@ -468,7 +469,8 @@ class SpeedASMIBC(ControllerBase):
                 elif eta < -emax:
                     eta = -emax
                 self._eta = eta
-        self._err = e
+        self._err = speed - desired_speed
+        self._e = e
         self._desired = ud
         self._state = speed
         self._k2 = slide * ae
@@ -487,6 +489,7 @@ class SpeedASMIBC(ControllerBase):
         """Reset eta_hat to 0 and the effective bound to its target."""
         super().reset()
         self._desired = 0.0
+        self._e = 0.0
 
     @property
     def disturbance_estimate(self) -> float:
@@ -500,14 +503,16 @@ class SpeedASMIBC(ControllerBase):
         Returns
         -------
         dict
-            The common keys (``tracking_error`` is e_u = u - u_d at the clipped state) plus
-            ``desired_speed`` (u_d after its saturation) and ``barrier_gain`` (K).
+            The common keys (``tracking_error`` is u - u_d as measured) plus
+            ``desired_speed`` (u_d after its saturation at 0.96 u_bar), ``barrier_error``
+            (e_u = u - u_d at the clipped state, what the law uses) and ``barrier_gain`` (K).
 
         """
         out = super().diagnostics()
         b = self._bound
         x = min(abs(self._state), CLIP_FRACTION * b)
         out['desired_speed'] = self._desired
+        out['barrier_error'] = self._e
         out['barrier_gain'] = b * b / (b * b - x * x)
         return out
 

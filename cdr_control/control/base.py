@@ -240,13 +240,12 @@ class ControllerBase:
         dict
             ``tracking_error``, ``disturbance_estimate`` (eta_hat), ``sliding_gain`` (k2),
             ``bound`` (effective), ``bound_target``, ``bound_margin`` (bound - |state|),
-            ``state`` (the constrained state), ``saturated``, ``bound_violated``,
-            ``command`` and ``law``; subclasses add their own keys.
+            ``state`` (the constrained state), ``saturated``, ``bound_violated`` and
+            ``command`` (all floats or bools); subclasses add their own keys.
 
         """
         state = self._state
         return {
-            'law': self.law,
             'tracking_error': self._err,
             'disturbance_estimate': self._eta,
             'sliding_gain': self._k2,
