@@ -62,6 +62,25 @@ def test_water_parameters_numbers():
     assert drag + 0.5 * p.m1 < 0.6 * 15.0
 
 
+def test_water_parameters_derivatives_by_hand():
+    # The documented numbers: m1 = 7.5, m2 = 6.5 + 1000 pi 0.04^2 / 2 x 0.85 = 8.636,
+    # m3 = 0.158; X_u = 1.0, X_uu = 2.75, Y_v = 8.636, Y_vv = 17.0, N_r = 0.158,
+    # N_rr = 1000 x 0.04 x 0.85^4 / 64 = 0.3263.
+    p = water_parameters()
+    m2 = 6.5 + 1000.0 * math.pi * 0.04 ** 2 / 2.0 * 0.85
+    assert p.m2 == pytest.approx(m2)
+    assert (p.X_u, p.X_uu, p.Y_v, p.Y_vv, p.N_r) == pytest.approx((1.0, 2.75, m2, 17.0, 0.158))
+    assert p.N_rr == pytest.approx(1000.0 * 0.04 * 0.85 ** 4 / 64.0)
+    u, v, r, thrust, torque = 1.0, 0.2, -0.5, 6.0, 0.4
+    d = derivatives(p, (0.0, 0.0, 0.0, u, v, r), thrust, torque)
+    k1, k2, k3 = m2 / 7.5, -7.5 / m2, (7.5 - m2) / 0.158
+    du = k1 * v * r - (1.0 + 2.75 * 1.0) * 1.0 / 7.5 + 6.0 / 7.5
+    dv = k2 * u * r - (m2 + 17.0 * 0.2) * 0.2 / m2
+    dr = k3 * u * v - (0.158 + p.N_rr * 0.5) * (-0.5) / 0.158 + 0.4 / 0.158
+    assert d[3:] == pytest.approx((du, dv, dr), rel=1e-12)
+    assert du == pytest.approx(0.18485, abs=1e-4)       # -0.1151 - 0.5 + 0.8
+
+
 def test_water_coupling_consistent_with_the_masses():
     p = water_parameters()
     assert p.k1 == pytest.approx(p.m2 / p.m1)
