@@ -14,8 +14,8 @@ two ``cdr_control.control`` controllers and passes the values between them as th
 Domain changes (``set_domain``) do what the terrain manager does to the nodes: the desired
 speed, the speed and yaw-rate bounds (followed smoothly by the controllers) and the actuator
 limits of the new domain (``DomainSettings``; defaults: the paper's 2 m/s, 2.5 rad/s on the
-ground and 1 m/s, 1.5 rad/s on water, speed bound 2.5 m/s, the drive limits of
-``cdr_control.mixing``).
+ground and 1 m/s, 1.5 rad/s on water, speed bounds 2.5 and 1.5 m/s as in config/, the drive
+limits of ``cdr_control.mixing``).
 
 No rclpy, no numpy: plain floats in and out, about the cost of the three pieces.
 """
@@ -78,13 +78,57 @@ class DomainSettings:
 
 
 def default_domain_settings() -> Dict[str, DomainSettings]:
-    """Return the paper's ground and water settings with the drive limits of each domain."""
+    """
+    Return the ground and water settings of config/ground.yaml and config/water.yaml.
+
+    The paper's desired speeds (2, 1 m/s) and yaw-rate bounds (2.5, 1.5 rad/s), the speed
+    bounds of the config files (2.5 m/s ground, 1.5 m/s water: the paper gives none for the
+    water) and the drive limits of each domain (``cdr_control.mixing``). The test suite
+    checks that these equal the config files' values.
+    """
     g = ground_drive_limits()
     w = water_drive_limits()
     return {
         'ground': DomainSettings(2.0, 2.5, 2.5, g.max_thrust, g.max_torque),
-        'water': DomainSettings(1.0, 2.5, 1.5, w.max_thrust, w.max_torque),
+        'water': DomainSettings(1.0, 1.5, 1.5, w.max_thrust, w.max_torque),
     }
+
+
+def domain_settings_from_params(params: Mapping) -> DomainSettings:
+    """
+    Return the settings of one domain from a ROS 2 params-file mapping.
+
+    Parameters
+    ----------
+    params : mapping
+        The loaded YAML of config/ground.yaml or config/water.yaml
+        (``{node: {'ros__parameters': {...}}}``); the values are read from the
+        ``guidance``, ``speed_controller`` and ``yaw_rate_controller`` sections.
+
+    Returns
+    -------
+    DomainSettings
+        The domain's settings.
+
+    Raises
+    ------
+    ValueError
+        If a value is missing or invalid.
+
+    """
+    def section(node):
+        try:
+            return params[node]['ros__parameters']
+        except (KeyError, TypeError):
+            raise ValueError(f'params file has no {node}: ros__parameters section') from None
+    guidance = section('guidance')
+    speed = section('speed_controller')
+    yaw = section('yaw_rate_controller')
+    try:
+        return DomainSettings(guidance['desired_speed'], speed['speed_bound'],
+                              yaw['yaw_rate_bound'], speed['max_thrust'], yaw['max_torque'])
+    except KeyError as exc:
+        raise ValueError(f'params file lacks {exc.args[0]!r}') from None
 
 
 class OnboardPipeline:
@@ -292,4 +336,4 @@ class OnboardPipeline:
 
 
 __all__ = ['DOMAINS', 'DomainSettings', 'NOMINAL_INERTIA', 'NOMINAL_MASS', 'OnboardPipeline',
-           'default_domain_settings']
+           'default_domain_settings', 'domain_settings_from_params']

@@ -19,6 +19,7 @@ JSON with ``--json FILE``).
 import argparse
 import json
 import math
+import os
 import platform
 import sys
 import time
@@ -120,9 +121,26 @@ def bench_plant(number: int, repeat: int) -> float:
     return _best_us(lambda: plant.step(3.0, 0.1, 0.001), number, repeat)
 
 
-def bench_closed_loop(repeat: int = 3) -> Dict[str, float]:
-    """Return simulated s per wall s of closed-loop Case 1 at 1 kHz and at 100 Hz control."""
+def bench_closed_loop(repeat: int = 3, duration: float = None) -> Dict[str, float]:
+    """
+    Return simulated s per wall s of closed-loop Case 1 at 1 kHz and at 100 Hz control.
+
+    Parameters
+    ----------
+    repeat : int
+        Runs per setting (the fastest is kept).
+    duration : float, optional
+        Shorter runs than Case 1's 28 s (tests).
+
+    Returns
+    -------
+    dict
+        Simulated seconds per wall second per setting.
+
+    """
     scenario = case1()
+    if duration is not None:
+        scenario = scenario.with_changes(duration=duration)
     out = {}
     for key, kwargs in (('case1_1khz', {}),
                         ('case1_100hz_control_1ms_plant', {'control_period': 0.01}),
@@ -137,8 +155,28 @@ def bench_closed_loop(repeat: int = 3) -> Dict[str, float]:
     return out
 
 
-def run(number: int = 20000, repeat: int = 5) -> dict:
-    """Run every benchmark and return the figures."""
+def run(number: int = 20000, repeat: int = 5, loop_repeat: int = 3,
+        loop_duration: float = None) -> dict:
+    """
+    Run every benchmark and return the figures.
+
+    Parameters
+    ----------
+    number : int
+        Calls per timing repeat of the per-step benchmarks.
+    repeat : int
+        Timing repeats (the best is kept).
+    loop_repeat : int
+        Closed-loop runs per setting.
+    loop_duration : float, optional
+        Duration of the closed-loop runs (default: Case 1's 28 s).
+
+    Returns
+    -------
+    dict
+        The figures (``report`` prints them).
+
+    """
     return {
         'machine': machine_description(),
         'platform': platform.platform(),
@@ -146,7 +184,8 @@ def run(number: int = 20000, repeat: int = 5) -> dict:
         'controller_us': bench_controllers(number, repeat),
         'onboard_step_us': bench_onboard(number, repeat),
         'plant_step_us': bench_plant(number, repeat),
-        'closed_loop_sim_s_per_wall_s': bench_closed_loop(),
+        'closed_loop_sim_s_per_wall_s': bench_closed_loop(loop_repeat, loop_duration),
+        'load_average': list(os.getloadavg()) if hasattr(os, 'getloadavg') else None,
         'targets': {'onboard_step_us': TARGET_ONBOARD_US,
                     'case1_sim_s_per_wall_s': TARGET_SIM_RATE},
     }
@@ -154,8 +193,12 @@ def run(number: int = 20000, repeat: int = 5) -> dict:
 
 def report(fig: dict) -> str:
     """Return the figures as a printable table."""
-    lines = [f'machine: {fig["machine"]}', f'platform: {fig["platform"]}', '',
-             'per call (us, best of repeats):']
+    lines = [f'machine: {fig["machine"]}', f'platform: {fig["platform"]}']
+    if fig.get('load_average'):
+        lines.append('load average (1, 5, 15 min) at the end: '
+                     + ', '.join(f'{v:.2f}' for v in fig['load_average'])
+                     + ' (other processes share the cores; the figures are best-of)')
+    lines += ['', 'per call (us, best of repeats):']
     for law, us in fig['guidance_us'].items():
         lines.append(f'  guidance {law:16s} {us:7.2f}')
     for loop in ('speed', 'yaw'):

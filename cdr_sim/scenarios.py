@@ -364,7 +364,7 @@ class MissionScenario:
     desired_speed: Dict[str, float] = field(
         default_factory=lambda: {'ground': 2.0, 'water': 1.0})
     speed_bound: Dict[str, float] = field(
-        default_factory=lambda: {'ground': 2.5, 'water': 2.5})
+        default_factory=lambda: {'ground': 2.5, 'water': 1.5})
     yaw_rate_bound: Dict[str, float] = field(
         default_factory=lambda: {'ground': 2.5, 'water': 1.5})
     lookahead: float = 2.0

@@ -243,3 +243,18 @@ def test_run_log_access():
         log.nothing
     with pytest.raises(ValueError):
         RunLog(('a', 'b'), np.zeros((3, 3)), {})
+
+
+def test_pipeline_defaults_match_the_config_files(repo_root):
+    # the batch tools and the nodes use the same domain values
+    import os
+
+    import yaml
+    from cdr_control.pipeline import domain_settings_from_params
+    defaults = default_domain_settings()
+    for domain in ('ground', 'water'):
+        with open(os.path.join(repo_root, 'config', f'{domain}.yaml'), encoding='utf-8') as f:
+            params = yaml.safe_load(f)
+        assert domain_settings_from_params(params) == defaults[domain], domain
+    with pytest.raises(ValueError, match='guidance'):
+        domain_settings_from_params({})
