@@ -336,12 +336,19 @@ def run_mission(scenario: MissionScenario, guidance: str = 'flos', speed_law: st
     rows = []
     append = rows.append
     completed_at = None
+    # Only a terrain map (or someone calling plant.set_domain) changes the plant's domain.
+    switches = plant.domain_switches
+    domain = plant.domain
+    if domain != pipe.domain:
+        pipe.set_domain(domain)
     wall0 = _time.perf_counter()
     for i in range(n_ctrl):
         x, y, psi, u, v, r = odometry()
-        domain = plant.domain
-        if domain != pipe.domain:
-            pipe.set_domain(domain)
+        if plant.domain_switches != switches:
+            switches = plant.domain_switches
+            domain = plant.domain
+            if domain != pipe.domain:
+                pipe.set_domain(domain)
         thrust, torque = pipe_step(x, y, psi, u, v, r, ctrl)
         g = pipe.output
         for _ in range(n_sub):
