@@ -274,11 +274,6 @@ class SecondOrderASMIBC(ControllerBase):
                            clamp_input(y_d_dot), dt, clamp_input(y_d_ddot),
                            clamp_input(nominal_accel))
 
-    @property
-    def disturbance_estimate(self) -> float:
-        """Return eta_hat, the adaptive estimate of the lumped disturbance (units of x2')."""
-        return self._eta
-
     def diagnostics(self) -> dict:
         """
         Return the last step's values; see ``ControllerBase.diagnostics``.
@@ -490,11 +485,6 @@ class SpeedASMIBC(ControllerBase):
         super().reset()
         self._desired = 0.0
         self._e = 0.0
-
-    @property
-    def disturbance_estimate(self) -> float:
-        """Return eta_hat, the adaptive estimate of the lumped disturbance [m/s^2]."""
-        return self._eta
 
     def diagnostics(self) -> dict:
         """

@@ -174,6 +174,15 @@ class ControllerBase:
         """Return the bound last given to ``set_bound`` (or the constructor)."""
         return self._bound_target
 
+    @property
+    def disturbance_estimate(self) -> float:
+        """
+        Return the law's estimate of the lumped disturbance (units of the state's rate).
+
+        ASMIBC: eta_hat; PID: k_i times the integral; IBC, SMC and 'asmibc_no_adapt': 0.
+        """
+        return self._eta
+
     def set_bound(self, bound: float, immediate: bool = False) -> None:
         """
         Set a new bound for the constrained state, followed smoothly.
