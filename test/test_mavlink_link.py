@@ -11,8 +11,8 @@ from cdr_control.mavlink.commands import (CommandGate, GATE_NON_FINITE, GATE_OK,
                                           GATE_WAITING)
 from cdr_control.mavlink.connection import is_loopback, LinkOpenError, open_connection, \
     parse_connection
-from cdr_control.mavlink.link import CommandTracker, LINK_CLOSED, LINK_UP, LINK_WAITING, \
-    LinkMonitor, RateMeter
+from cdr_control.mavlink.link import CommandTracker, LINK_CLOSED, LINK_WAITING, LinkMonitor, \
+    RateMeter
 from cdr_control.mavlink.modes import custom_mode_of, mode_name, set_mode_params
 from cdr_control.mavlink.signing import (key_file_is_private, key_from_passphrase, load_key,
                                          parse_key, setup_signing, SigningKeyError, write_key)
@@ -317,3 +317,16 @@ def test_default_bridge_config_is_valid_and_loopback():
     bad = BridgeConfig(command_timeout=0.01, command_rate_hz=50.0, mode='FLY')
     problems = ' | '.join(bad.problems())
     assert 'command_timeout' in problems and "mode 'FLY'" in problems
+
+
+def test_benchmark_matching():
+    from cdr_sim.bench_mavlink import match_latencies, thrust_for, z_for
+    assert z_for(0) == -800 and z_for(1599) == 799 and z_for(1600) == -800
+    assert thrust_for(800) == 0.0
+    sent = {z_for(k): 10.0 + 0.02 * k for k in range(5)}
+    history = [(10.001, 'MANUAL_CONTROL', z_for(0) / 1000.0, 0.0),
+               (10.002, 'MANUAL_CONTROL', z_for(0) / 1000.0, 0.0),   # repeat: not matched
+               (10.0405, 'MANUAL_CONTROL', z_for(2) / 1000.0, 0.0),
+               (10.05, 'RC_CHANNELS_OVERRIDE', z_for(3) / 1000.0, 0.0)]
+    lat = match_latencies(sent, history)
+    assert lat == pytest.approx([0.001, 0.0005])

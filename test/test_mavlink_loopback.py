@@ -9,8 +9,8 @@ from cdr_control.geometry import ssa
 from cdr_control.mavlink import load_mavutil
 from cdr_control.mavlink.bridge import BridgeConfig, BridgeCore, with_output
 from cdr_control.mavlink.signing import write_key
-from cdr_control.nodes.mavlink_bridge_node import command_status, link_status
 from cdr_control.nodes.common import ERROR, OK, WARN
+from cdr_control.nodes.mavlink_bridge_node import command_status, link_status
 from cdr_sim import dynamics
 from cdr_sim.fake_fc import FakeFlightController
 import pytest
