@@ -29,8 +29,11 @@ once.
 Guards and additions to the paper (math.md section 6):
 
 * The state is clipped to +-(1 - 1e-3) x_bar inside every barrier term and the violation is
-  flagged; l1 is evaluated in the log1p form with its Taylor limit near z2 = 0, and only when
-  alpha1' != 0 (it multiplies alpha1').
+  flagged. l1 is evaluated only when alpha1' != 0 (it multiplies alpha1'), with its Taylor
+  limit for |z2| < 1e-9 x_bar and otherwise as ``(k/(2 z2)) log1p(2 k z2 / ((k - x)(k +
+  alpha)))``: one log1p, algebraically the same as math.md's two-log1p form (the argument is
+  the log's ratio minus 1), exact for small z2; the tests check it against
+  ``barrier.iblf_l1``.
 * Output saturation to +-max_output with conditional integration: eta_hat is not updated in
   the direction that would deepen a saturation, and |eta_hat| <= eta_max.
 * Soft-constraint fallback (``soft_constraint=True``): while the measured state is at or
@@ -38,7 +41,9 @@ Guards and additions to the paper (math.md section 6):
   the clipped law and a proportional push ``(1/g)[-f - eta_hat - k_soft (x2 - 0.9 x_bar sgn
   x2)]``, saturated; the adaptation is frozen. The paper's conclusion names this open problem.
 * The bound given by ``set_bound`` is followed with a rate limit (``base.ControllerBase``).
-* Non-finite inputs raise ValueError; finite inputs beyond 1e100 are clamped to it.
+* Non-finite inputs raise ValueError; finite inputs beyond 1e100 are clamped to it. A NaN
+  command could then only come from gains so large that products overflow (validated gains
+  are merely finite): ArithmeticError is raised rather than a NaN returned.
 
 Every per-step method is plain ``math`` on locals and slots (about 1 us in CPython 3.12).
 """
