@@ -12,6 +12,8 @@ through :class:`ParameterTable`, which
   line naming the parameter, the value and the rule (rclpy's own
   ``InvalidParameterValueException`` / ``InvalidParameterTypeException`` are turned into that
   same line should they fire);
+* takes an integer for a floating-point parameter at run time (``ros2 param set ... 2``; a
+  pre-set callback converts it; at start-up the one-line error asks for ``2.0``);
 * installs an on-set validator (no side effects: finite values, open bounds such as
   ``> 0``, choices, and the node's cross-checks such as "desired speed below its bound" on
   the candidate set of values) and a post-set hook (``add_post_set_parameters_callback``)
@@ -261,11 +263,16 @@ class ParameterTable:
                 raise StartupError(f"parameter '{spec.name}' refused: "
                                    f'{_one_line(exc)}') from None
             value = _plain(param.value)
-            self.values[spec.name] = list(spec.default) if value is None else value
+            if value is None:
+                # Give the empty array a value, so that ``get_parameter`` works on it.
+                node.set_parameters([Parameter(spec.name, Parameter.Type.DOUBLE_ARRAY, [])])
+                value = []
+            self.values[spec.name] = value
         if self._validate is not None:
             problem = self._validate(dict(self.values))
             if problem is not None:
                 raise StartupError(problem)
+        node.add_pre_set_parameters_callback(self._pre_set)
         node.add_on_set_parameters_callback(self._on_set)
         node.add_post_set_parameters_callback(self._post_set)
 
@@ -300,6 +307,18 @@ class ParameterTable:
         if self._validate is not None:
             return self._validate(candidate)
         return None
+
+    def _pre_set(self, params: List[Parameter]) -> List[Parameter]:
+        # ``ros2 param set node desired_speed 2`` sends an integer: take it as 2.0 for a
+        # floating-point parameter (rclpy would refuse the type). Nothing else is changed.
+        out = []
+        for p in params:
+            spec = self.specs.get(p.name)
+            if (spec is not None and isinstance(spec.default, float)
+                    and p.type_ == Parameter.Type.INTEGER):
+                p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+            out.append(p)
+        return out
 
     def _on_set(self, params: List[Parameter]) -> SetParametersResult:
         changes = {p.name: _plain(p.value) for p in params if p.name in self.specs}
