@@ -42,6 +42,7 @@ setup(
             'terrain_manager = cdr_control.nodes.terrain_manager_node:main',
             'plant = cdr_sim.plant_node:main',
             'mavlink_bridge = cdr_control.nodes.mavlink_bridge_node:main',
+            'fake_flight_controller = cdr_sim.fake_fc:main',
         ],
     },
 )
