@@ -157,7 +157,7 @@ class RandomDisturbance(Disturbance):
     """
 
     __slots__ = ('mean', 'std', 'period', 'seed', 'start_time', 'end_time',
-                 '_rng', '_k', '_val')
+                 '_rng', '_gauss', '_k', '_val')
 
     def __init__(self, mean: float, std: float, period: float = PAPER_PERIOD, seed=0,
                  start_time: float = 0.0, end_time: float = INF) -> None:
@@ -179,6 +179,7 @@ class RandomDisturbance(Disturbance):
 
     def reset(self) -> None:
         self._rng = random.Random(self.seed)
+        self._gauss = self._rng.gauss
         self._k = -1
         self._val = self.mean
 
@@ -187,23 +188,30 @@ class RandomDisturbance(Disturbance):
         self.reset()
 
     def segment(self, t: float) -> Tuple[float, float]:
-        if t + TIME_EPS < self.start_time:
-            return 0.0, self.start_time
-        if t + TIME_EPS >= self.end_time:
+        te = t + TIME_EPS
+        start = self.start_time
+        if te < start:
+            return 0.0, start
+        if te >= self.end_time:
             return 0.0, INF
-        k = int((t - self.start_time + TIME_EPS) // self.period)
-        if k != self._k:
-            if k < self._k:
-                self.reset()
-            gauss = self._rng.gauss
-            mean = self.mean
-            std = self.std
-            val = self._val
-            for _ in range(k - self._k):
-                val = gauss(mean, std)
-            self._val = val
+        k = int((te - start) // self.period)
+        k_last = self._k
+        if k != k_last:
+            if k == k_last + 1:                    # the usual case: the next draw
+                self._val = self._gauss(self.mean, self.std)
+            else:
+                if k < k_last:                     # back in time: replay the stream
+                    self.reset()
+                    k_last = -1
+                gauss = self._gauss
+                mean = self.mean
+                std = self.std
+                val = self._val
+                for _ in range(k - k_last):
+                    val = gauss(mean, std)
+                self._val = val
             self._k = k
-        t_next = self.start_time + (k + 1) * self.period
+        t_next = start + (k + 1) * self.period
         if t_next > self.end_time:
             t_next = self.end_time
         return self._val, t_next
