@@ -220,7 +220,7 @@ class BridgeCore:
         self.counters: Dict[str, int] = dict.fromkeys(
             ('opens', 'open_failures', 'commands_sent', 'neutral_sent', 'heartbeats_sent',
              'bad_data', 'bad_signature', 'foreign', 'received', 'reboots', 'odometry',
-             'stream_errors'), 0)
+             'stream_errors', 'callback_errors'), 0)
         self.interval_results: Dict[str, str] = {}
         self.last_actuation: Actuation = NEUTRAL
         self.last_gate = self.gate.evaluate(clock())
@@ -401,13 +401,17 @@ class BridgeCore:
         with self._lock:
             outputs, self._outputs = self._outputs, []
             events, self._events = self._events, []
-        for kind, value in outputs:
-            cb = self._on_odometry if kind == 'odom' else self._on_imu
-            if cb is not None:
-                cb(value)
-        if self._on_event is not None:
-            for name, text in events:
-                self._on_event(name, text)
+        calls = [(self._on_odometry if kind == 'odom' else self._on_imu, (value,))
+                 for kind, value in outputs]
+        calls += [(self._on_event, event) for event in events]
+        for cb, args in calls:
+            if cb is None:
+                continue
+            try:
+                cb(*args)
+            except Exception:   # a consumer's error (e.g. ROS shutting down) is not the link's
+                with self._lock:
+                    self.counters['callback_errors'] += 1
 
     def _event(self, name: str, text: str) -> None:
         self._events.append((name, text))
@@ -540,6 +544,8 @@ class BridgeCore:
     def _read(self, now: float, readable: bool) -> None:
         conn = self._conn
         before = conn.mav.total_bytes_received
+        # A listening TCP socket turns readable for a new client: that read carries no data.
+        accepting = self._kind == 'tcpin' and getattr(conn, 'port', None) is None
         try:
             for _ in range(MAX_MESSAGES_PER_POLL):
                 msg = conn.recv_msg()
@@ -557,7 +563,7 @@ class BridgeCore:
             self._close(f'read error: {" ".join(str(exc).split())}')
             self._next_open = now + self.config.reconnect_period
             return
-        if readable and conn.mav.total_bytes_received == before \
+        if readable and not accepting and conn.mav.total_bytes_received == before \
                 and self._kind in ('serial', 'tcp', 'tcpin'):
             # Readable with no bytes: the device went away or the peer closed the stream.
             self._close('the device or peer went away (readable, no data)')

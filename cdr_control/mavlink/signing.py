@@ -2,9 +2,9 @@
 MAVLink 2 message signing: the 32-byte secret key, and signing a pymavlink link.
 
 Key file: either exactly 32 raw bytes, or 64 hexadecimal digits (whitespace around them is
-ignored). ``key_from_passphrase`` gives the key MAVProxy's ``signing setup <passphrase>`` and
-Mission Planner's signing page derive from a passphrase (SHA-256 of it), so the same
-passphrase set on the autopilot and written to the file with
+ignored). ``key_from_passphrase`` gives the key MAVProxy's ``signing setup <passphrase>``
+derives from a passphrase (SHA-256 of it), so the same passphrase set on the autopilot and
+written to the file with
 ``python -m cdr_control.mavlink.signing passphrase FILE`` makes both ends agree.
 
 The key is never logged, printed or put in an exception message; error messages name the
@@ -111,7 +111,7 @@ def key_file_is_private(path: str) -> bool:
 
 
 def key_from_passphrase(passphrase: str) -> bytes:
-    """Return SHA-256(passphrase): the key MAVProxy and Mission Planner derive."""
+    """Return SHA-256(passphrase): the key MAVProxy's ``signing setup`` derives."""
     return hashlib.sha256(passphrase.encode('utf-8')).digest()
 
 
@@ -185,7 +185,7 @@ def main(argv=None) -> int:
     gen = sub.add_parser('generate', help='a random key (set it on the autopilot yourself)')
     gen.add_argument('file')
     pas = sub.add_parser('passphrase', help='SHA-256 of a passphrase read from the terminal '
-                         '(the key MAVProxy "signing setup" / Mission Planner derive)')
+                         '(the key MAVProxy "signing setup" derives)')
     pas.add_argument('file')
     args = parser.parse_args(argv)
     if args.what == 'generate':
