@@ -49,7 +49,7 @@ DEFAULT_PLANT_DT = 0.01
 DEFAULT_SEED = 2022
 #: Per-run figures summarised per law (mean / p95 / worst).
 FIGURES = ('ye_mean', 'ye_p95', 'ye_max', 'ye_final', 't_converge', 'max_speed_ratio',
-           'max_yaw_rate_ratio', 'saturation_fraction')
+           'max_own_speed_ratio', 'max_yaw_rate_ratio', 'saturation_fraction', 'cpu_time')
 
 
 def random_mission(index: int, seed: int = DEFAULT_SEED,
@@ -121,9 +121,10 @@ def run_metrics(log) -> Dict[str, object]:
     -------
     dict
         Cross-track mean / p95 / max of |y_e|, the final offset (mean |y_e| over the last
-        3 s), the first segment's settle time (|y_e| < 0.01 m), the largest |u| / bound and
-        |r| / bound, whether a bound was exceeded, the fraction of steps with a clipped
-        command, and whether the mission was completed.
+        3 s), the first segment's settle time (|y_e| < 0.01 m), the largest |u| / bound
+        (u measured over ground, as the speed loop sees it, and the robot's own speed
+        u_rel, without the drift) and |r| / bound, whether a bound was exceeded, the
+        fraction of steps with a clipped command, and whether the mission was completed.
 
     """
     t = log.t
@@ -139,6 +140,8 @@ def run_metrics(log) -> Dict[str, object]:
         'max_speed_ratio': float(max(abs(log.u) / log.speed_bound)),
         'max_yaw_rate_ratio': float(max(abs(log.r) / log.yaw_rate_bound)),
         'speed_bound_exceeded': M.bound_exceeded(log.u, log.speed_bound),
+        'max_own_speed_ratio': float(max(abs(log.u_rel) / log.speed_bound)),
+        'own_speed_bound_exceeded': M.bound_exceeded(log.u_rel, log.speed_bound),
         'yaw_rate_bound_exceeded': M.bound_exceeded(log.r, log.yaw_rate_bound),
         'saturation_fraction': M.saturation_fraction(log.clipped > 0.5),
         'completed': bool(log.meta['completed']),
@@ -176,12 +179,14 @@ def run_one(index: int, seed: int = DEFAULT_SEED, duration: float = DEFAULT_DURA
     mission = random_mission(index, seed, duration)
     out = {}
     for law in laws:
+        cpu0 = time.process_time()
         try:
             log = run_mission(mission, guidance=law.lower(), control_period=control_period,
                               plant_dt=plant_dt)
             out[law] = run_metrics(log)
         except (ValueError, FloatingPointError) as exc:
             out[law] = {'error': f'{type(exc).__name__}: {exc}', 'completed': False}
+        out[law]['cpu_time'] = time.process_time() - cpu0
     return out
 
 
@@ -193,7 +198,8 @@ def _worker(args) -> tuple:
 def run_study(n: int, jobs: Optional[int] = None, seed: int = DEFAULT_SEED,
               duration: float = DEFAULT_DURATION,
               control_period: float = DEFAULT_CONTROL_PERIOD,
-              plant_dt: float = DEFAULT_PLANT_DT, laws=LAWS, verbose: bool = False) -> dict:
+              plant_dt: float = DEFAULT_PLANT_DT, laws=LAWS, verbose: bool = False,
+              recheck: int = 10, recheck_period: float = 0.001) -> dict:
     """
     Run ``n`` random missions per guidance law, in parallel, and summarise them.
 
@@ -215,11 +221,17 @@ def run_study(n: int, jobs: Optional[int] = None, seed: int = DEFAULT_SEED,
         Guidance laws (upper case).
     verbose : bool
         Print progress and the timing.
+    recheck : int
+        Re-fly up to this many runs that exceeded the yaw-rate bound at ``recheck_period``
+        (after the timed study; 0: none).
+    recheck_period : float
+        The onboard period of the re-check [s].
 
     Returns
     -------
     dict
-        ``{'summary': {law: ...}, 'runs': {law: [per-run figures]}, 'settings': {...}}``.
+        ``{'summary': {law: ...}, 'runs': {law: [per-run figures]}, 'settings': {...},
+        'recheck': {...}}``.
 
     """
     if n < 1:
@@ -248,16 +260,73 @@ def run_study(n: int, jobs: Optional[int] = None, seed: int = DEFAULT_SEED,
     wall = time.perf_counter() - wall0
     runs = {law: [results[i][law] for i in range(n)] for law in laws}
     summary = {law: summarise(runs[law]) for law in laws}
+    cpu = sum(r['cpu_time'] for law in laws for r in runs[law])
+    total = n * len(laws)
+    cores = os.cpu_count() or 1
+    projected = cpu / min(jobs, cores)
+    load = list(os.getloadavg()) if hasattr(os, 'getloadavg') else None
     settings = dict(kwargs, laws=list(laws), runs_per_law=n, jobs=jobs,
-                    wall_time=wall, parent_cpu_time=time.process_time() - cpu0,
-                    total_runs=n * len(laws), machine=machine_description(),
+                    wall_time=wall, cpu_time=cpu, cpu_per_run=cpu / total,
+                    projected_wall_time=projected, load_average=load,
+                    parent_cpu_time=time.process_time() - cpu0,
+                    total_runs=total, machine=machine_description(),
                     target='N = 1000 per law (4000 runs) in < 120 s',
                     target_met=bool(n >= 1000 and len(laws) >= 4 and wall < 120.0))
+    study = {'summary': summary, 'runs': runs, 'settings': settings}
+    if recheck:
+        study['recheck'] = recheck_yaw_violations(study, recheck_period, limit=recheck)
     if verbose:
-        print(f'  monte carlo: {n * len(laws)} closed-loop runs in {wall:.1f} s wall '
-              f'({jobs} workers, {1e3 * wall * jobs / (n * len(laws)):.1f} ms of worker time '
-              f'per run) on {settings["machine"]}', flush=True)
-    return {'summary': summary, 'runs': runs, 'settings': settings}
+        print(f'  monte carlo: {total} closed-loop runs in {wall:.1f} s wall with {jobs} '
+              f'workers; {1e3 * cpu / total:.1f} ms of CPU per run, {cpu:.1f} s in all '
+              f'({projected:.1f} s on {min(jobs, cores)} free cores); load average '
+              f'{", ".join(f"{v:.1f}" for v in load or ())}; {settings["machine"]}',
+              flush=True)
+        if study.get('recheck', {}).get('runs'):
+            rc = study['recheck']
+            print(f'  monte carlo: {rc["inside"]} of {rc["runs"]} runs over the yaw-rate bound '
+                  f'stay inside when re-flown at a {rc["control_period"] * 1e3:g} ms step '
+                  f'(worst {rc["worst"]:.4f})', flush=True)
+    return study
+
+
+def recheck_yaw_violations(study: Mapping, control_period: float = 0.001,
+                           limit: int = 10) -> dict:
+    """
+    Re-fly runs that exceeded the yaw-rate bound with a faster onboard step.
+
+    Parameters
+    ----------
+    study : mapping
+        A ``run_study`` result.
+    control_period : float
+        The faster onboard period [s] (the plant then steps at the same period).
+    limit : int
+        At most this many runs are re-flown (the first ones found).
+
+    Returns
+    -------
+    dict
+        ``runs`` re-flown, how many stay ``inside``, the ``worst`` ratio, the period.
+
+    """
+    s = study['settings']
+    todo = []
+    for law, runs in study['runs'].items():
+        for index, r in enumerate(runs):
+            if r.get('yaw_rate_bound_exceeded'):
+                todo.append((index, law))
+    todo = todo[:limit]
+    inside = 0
+    worst = 0.0
+    for index, law in todo:
+        r = run_one(index, s['seed'], s['duration'], control_period, control_period,
+                    laws=(law,))[law]
+        if 'error' in r:
+            continue
+        worst = max(worst, r['max_yaw_rate_ratio'])
+        inside += not r['yaw_rate_bound_exceeded']
+    return {'runs': len(todo), 'inside': inside, 'worst': worst,
+            'control_period': control_period}
 
 
 def summarise(runs: List[Mapping]) -> dict:
@@ -266,6 +335,7 @@ def summarise(runs: List[Mapping]) -> dict:
     out = {'runs': len(runs), 'errors': len(runs) - len(ok),
            'completed': sum(1 for r in ok if r['completed']),
            'speed_bound_violations': sum(1 for r in ok if r['speed_bound_exceeded']),
+           'own_speed_bound_violations': sum(1 for r in ok if r['own_speed_bound_exceeded']),
            'yaw_rate_bound_violations': sum(1 for r in ok if r['yaw_rate_bound_exceeded'])}
     for key in FIGURES:
         out[key] = M.summary_stats([r.get(key) for r in ok])
@@ -308,32 +378,62 @@ def _cell(stats: Mapping, scale: float = 1.0, digits: int = 3) -> str:
 
 
 def markdown(study: Mapping) -> str:
-    """Return the Monte Carlo section of results.md."""
+    """Return the Monte Carlo section of results.md (written from the numbers)."""
     s = study['settings']
+    met = 'met' if s['target_met'] else 'not met'
+    load = s.get('load_average')
     lines = [
         '## Monte Carlo (beyond the paper)', '',
         f'{s["runs_per_law"]} random missions, each flown by every guidance law with the '
         f'ASMIBC speed and yaw loops on the 3-DOF plant (onboard step every '
-        f'{s["control_period"] * 1e3:.0f} ms, plant RK4 at {s["plant_dt"] * 1e3:.0f} ms, '
-        f'{s["duration"]:g} s missions, seed {s["seed"]}): random start poses, drifts of '
-        '0-0.8 m/s in random directions from a random time, disturbance levels and waypoint '
-        f'sets (`cdr_sim.montecarlo`). {s["total_runs"]} runs took {s["wall_time"]:.1f} s '
-        f'wall with {s["jobs"]} worker processes on {s["machine"]}; target '
-        f'"{s["target"]}": {"met" if s["target_met"] else "not met"}.', '',
+        f'{s["control_period"] * 1e3:.0f} ms as the nodes run, plant RK4 at '
+        f'{s["plant_dt"] * 1e3:.0f} ms, {s["duration"]:g} s missions, seed {s["seed"]}): '
+        'random start poses, drifts of 0-0.8 m/s in random directions from a random time, '
+        'disturbance levels and waypoint sets (`cdr_sim.montecarlo`).', '',
+        f'Timing: {s["total_runs"]} closed-loop runs took {s["wall_time"]:.1f} s wall with '
+        f'{s["jobs"]} worker processes on {s["machine"]}'
+        + (f' (load average {load[0]:.1f} while other work shared the cores)' if load else '')
+        + f'; {1e3 * s["cpu_per_run"]:.1f} ms of CPU per run, {s["cpu_time"]:.1f} s of CPU in '
+        f'all, {s["projected_wall_time"]:.1f} s on free cores. Target "{s["target"]}": '
+        f'{met} as measured (wall time).', '',
         'Cells: mean / p95 / worst over the runs.', '',
-        '| law | completed | speed / yaw-rate bound violations | mean abs y_e (m) | '
-        'p95 abs y_e (m) | max abs y_e (m) | final abs y_e (m) | max abs r / bound |',
+        '| law | completed | runs over the bound: speed measured / own / yaw rate | '
+        'mean abs y_e (m) | p95 abs y_e (m) | max abs y_e (m) | final abs y_e (m) | '
+        'max abs r / bound |',
         '|---|---:|---:|---|---|---|---|---|',
     ]
     for law, r in study['summary'].items():
         lines.append(
             f'| {law} | {r["completed"]}/{r["runs"]} | {r["speed_bound_violations"]} / '
-            f'{r["yaw_rate_bound_violations"]} | {_cell(r["ye_mean"])} | '
-            f'{_cell(r["ye_p95"])} | {_cell(r["ye_max"])} | {_cell(r["ye_final"])} | '
-            f'{_cell(r["max_yaw_rate_ratio"])} |')
-    lines += ['', 'The final offset (mean |y_e| over the last 3 s) separates the laws: LOS '
-              'cannot remove the offset a drift causes, the observer laws can. "Completed" '
-              'means the last waypoint was reached within the mission time.']
+            f'{r["own_speed_bound_violations"]} / {r["yaw_rate_bound_violations"]} | '
+            f'{_cell(r["ye_mean"])} | {_cell(r["ye_p95"])} | {_cell(r["ye_max"])} | '
+            f'{_cell(r["ye_final"])} | {_cell(r["max_yaw_rate_ratio"], digits=4)} |')
+    worst_r = max((r['max_yaw_rate_ratio']['worst'] or 0.0) for r in study['summary'].values())
+    worst_u = max((r['max_speed_ratio']['worst'] or 0.0) for r in study['summary'].values())
+    worst_own = max((r['max_own_speed_ratio']['worst'] or 0.0)
+                    for r in study['summary'].values())
+    lines += ['', '- The final offset (mean abs(y_e) over the last 3 s) separates the laws: LOS '
+              'cannot remove the offset a drift causes, the observer laws can.']
+    if worst_r > 1.0:
+        text = (f'- Yaw rate: the worst run peaks at {worst_r:.4f} times the bound. At the '
+                f'{s["control_period"] * 1e3:.0f} ms onboard period the barrier is sampled '
+                'coarsely: a torque held for a whole period can carry r slightly past the '
+                'bound in a sharp turn.')
+        recheck = study.get('recheck')
+        if recheck and recheck['runs']:
+            text += (f' Re-flown with the onboard step at {recheck["control_period"] * 1e3:g} '
+                     f'ms, {recheck["inside"]} of the {recheck["runs"]} runs that exceeded '
+                     f'stay inside (worst {recheck["worst"]:.4f}).')
+        lines.append(text)
+    else:
+        lines.append(f'- Yaw rate: every run stays inside the bound (worst {worst_r:.4f}).')
+    lines.append(
+        f'- Speed: the measured (over-ground) speed, the state the speed loop bounds, peaks '
+        f"at {worst_u:.3f} times the bound, the robot's own speed at {worst_own:.3f}. A "
+        'drift that starts as a step adds up to 0.8 m/s to the measured speed at once (no '
+        'controller can prevent that; the loop then brings it back), and against a head '
+        "drift the robot's own speed must exceed the over-ground speed by the drift.")
+    lines.append('- "Completed" means the last waypoint was reached within the mission time.')
     return '\n'.join(lines)
 
 

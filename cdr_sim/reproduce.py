@@ -531,6 +531,15 @@ def check_claims(results: Mapping, logs: Optional[Mapping] = None) -> list:
             over = [k for k in ('SMC', 'PID') if yg[k]['bound_exceeded']]
             add('yaw_ground: SMC and PID exceed the 2.5 rad/s bound (paper)',
                 ', '.join(over) or 'neither', len(over) == 2)
+        if 'IBC' in yg:
+            add('yaw_ground: IBC keeps the yaw rate inside 2.5 rad/s (paper)',
+                f'max abs(r) {yg["IBC"]["max_abs_state"]:.4f} rad/s',
+                not yg['IBC']['bound_exceeded'])
+        yw = ctrl.get('yaw_water', {})
+        if 'IBC' in yw:
+            add('yaw_water: IBC cannot keep the yaw rate inside 1.5 rad/s (paper)',
+                f'max abs(r) {yw["IBC"]["max_abs_state"]:.4f} rad/s',
+                yw['IBC']['bound_exceeded'])
     return out
 
 
@@ -817,17 +826,29 @@ def reading(results: Mapping, claims: list, extra: Optional[Mapping] = None) -> 
         big_o = max(laws, key=lambda k: _inf(c1[k]['overshoot_0_15'], -1.0))
         big_p = max(laws, key=lambda k: _inf(p1[k]['overshoot_0_15'], -1.0))
         po = extra.get('psi_overshoot', {})
-        real = ', '.join(f'{law} {_fmt(po[law]["0_15"], "overshoot")} / '
-                         f'{_fmt(po[law]["15_28"], "overshoot")}' for law in laws if law in po)
-        lines.append(
-            f'- Overshoot of psi_d at the start: largest for {big_o} in ours, {big_p} in the '
-            "paper. It is set by the initial 0.71 m offset and the observers' initial "
-            'estimates (ELOS starts with g_hat = k y_e(0), the "large initial observation '
-            'error" the paper describes). After the drift our FLOS psi_d overshoots '
-            f'{_fmt(c1.get("FLOS", {}).get("overshoot_15_28"), "overshoot")} (paper 5.5 %): the '
-            'FESO (l1 = 2, l2 = 5) sees the drift within a few tenths of a second and plans a '
-            'short heading spike; the real heading, filtered by the yaw loop, overshoots less'
-            + (f' (real-heading overshoot 0-15 s / 15-28 s: {real})' if real else '') + '.')
+        text = (f'- Overshoot of psi_d at the start: largest for {big_o} in ours, {big_p} in '
+                "the paper. It is set by the initial 0.71 m offset and the observers' initial "
+                'estimates (ELOS starts with g_hat = k y_e(0), the "large initial observation '
+                'error" the paper describes).')
+        f15 = c1.get('FLOS', {}).get('overshoot_15_28')
+        if f15 is not None:
+            text += (f' After the drift our FLOS psi_d overshoots {_fmt(f15, "overshoot")} '
+                     f'(paper {_fmt(p1["FLOS"]["overshoot_15_28"], "overshoot")}): the FESO '
+                     '(l1 = 2, l2 = 5) sees the drift within a few tenths of a second and '
+                     'plans a short heading spike, which keeps the y_e peak small '
+                     f'({_fmt(c1["FLOS"]["max_ye_15_28"])} m).')
+        if po:
+            parts = []
+            for law in laws:
+                if law in po and po[law]['15_28'] is not None \
+                        and c1[law]['overshoot_15_28'] is not None:
+                    more = po[law]['15_28'] > c1[law]['overshoot_15_28']
+                    parts.append(f'{law} {_fmt(po[law]["0_15"], "overshoot")} / '
+                                 f'{_fmt(po[law]["15_28"], "overshoot")} '
+                                 f'({"more" if more else "less"} than planned after the drift)')
+            text += (' The real heading psi, which lags the plan through the yaw loop, '
+                     'overshoots (0-15 s / 15-28 s): ' + '; '.join(parts) + '.')
+        lines.append(text)
     lc = extra.get('limit_cycle', {})
     if lc.get('0.5') and lc.get('0.7'):
         lines.append(
@@ -854,7 +875,7 @@ def reading(results: Mapping, claims: list, extra: Optional[Mapping] = None) -> 
         for name, rows in ctrl.items():
             over = [law for law, r in rows.items() if r['bound_exceeded']]
             inside = [law for law, r in rows.items() if not r['bound_exceeded']]
-            detail = ', '.join(f'{law} {_fmt(rows[law]["max_abs_state"])}' for law in over)
+            detail = ', '.join(f'{law} {rows[law]["max_abs_state"]:.4f}' for law in over)
             lines.append(
                 f'- {name}: inside the bound {rows[next(iter(rows))]["bound"]:g}: '
                 f'{", ".join(inside) or "none"}; exceeded: '
@@ -865,10 +886,10 @@ def reading(results: Mapping, claims: list, extra: Optional[Mapping] = None) -> 
             '- The controller gains are ours (the paper gives none) and the same in every '
             'scenario, as in the paper. IBC with a constant set point degenerates to a '
             'proportional law without a disturbance estimate and keeps a static error, as the '
-            'paper says. Whether SMC and PID exceed a bound depends on their gains more than '
-            'on the laws: PID was tuned for tracking, not for the bound. The static errors '
-            'the paper quotes (SMC 1.5 on the second-order plant, 0.3 rad on the ground) come '
-            'from its own gains and cannot be compared one to one.')
+            'paper says. SMC and PID have no notion of the bound, so whether they exceed it '
+            'depends on their gains; the static errors the paper quotes (SMC about 1.5 on the '
+            'second-order plant, 0.3 rad on the ground) come from its own gains and cannot be '
+            'compared one to one.')
     return '\n'.join(lines)
 
 
