@@ -62,8 +62,13 @@ and limits chosen for it (the paper's Assumption 5: the drive is adequate).
 ``Plant`` integrates this model with fixed-step RK4 and zero-order-hold inputs, clips the
 inputs per wheel with the drive limits of the active domain, applies the disturbance profile
 and drift, and switches domain on a terrain map. ``Plant.step`` is one function with the four
-RK4 stages inlined (the hot loop of every closed-loop study); ``rk4_step`` is the plain
-reference implementation and the tests check that the two agree.
+RK4 stages inlined (the hot loop of every closed-loop study), with a second copy of the stages
+for sets without hydrodynamic damping (the ground) that skips the drag terms; disturbances and
+drift are piecewise constant and evaluated only when they can change. ``rk4_step`` is the
+plain reference implementation and the tests check that both copies agree with it to 1e-15.
+Cost (CPython 3.12, this 2-core AMD EPYC, best of 200 x 10,000 steps, other jobs running):
+2.1 us (ground), 2.4 us (ground, paper disturbances, body drift), 2.4 us (water), 2.7 us
+(water, paper disturbances, current).
 """
 
 from dataclasses import asdict, dataclass, fields
