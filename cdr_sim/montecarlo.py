@@ -21,12 +21,17 @@ What is random (per mission, from ``random.Random(f'{seed}/{i}')``):
   rad/s^2 with spread 0.5-2, redrawn every 10 ms.
 
 Speed **[choice]**: the 2-minute target for N = 1000 and four laws (4000 closed-loop runs
-on 2 cores, 60 ms of CPU per run) cannot be met by a 1 kHz scalar loop in CPython (about
-10 us per step). The study therefore runs the onboard step at 100 Hz, the rate the ROS nodes
-run at, with the plant sub-stepped (RK4 at ``plant_dt``, default 10 ms: the stiffest plant
-mode, the ground's 50 1/s lateral grip, gives h lambda = 0.5, well inside RK4's stability and
-accuracy range), missions of 25 s, and one worker process per core. The same classes as the
-nodes and the reproduction run every step: no second copy of any law.
+on 2 cores: 60 ms of CPU per run) cannot be met by a 1 kHz scalar loop in CPython (about
+10 us per step, 0.28 s per 28 s run). The study therefore runs the onboard step at 100 Hz,
+the rate the ROS nodes run at, with the plant sub-stepped (RK4 at ``plant_dt``, default
+10 ms: the stiffest plant mode, the ground's 50 1/s lateral grip, gives h lambda = 0.5, well
+inside RK4's stability and accuracy range; the per-run figures agree with a 1 ms plant to
+about 1e-3 m), missions of 25 s, and one worker process per core. The same classes as the
+nodes and the reproduction run every step: no second copy of any law. The wall time, the
+CPU time per run and the load average are reported, so a run on a busy machine can be told
+from one on a free machine. At 100 Hz the barrier is sampled coarsely and the yaw rate can
+pass its bound by a fraction of a percent in sharp turns; ``recheck_yaw_violations`` re-flies
+such runs at 1 kHz (outside the timed study) to separate sampling from the law.
 """
 
 import argparse

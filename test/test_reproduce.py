@@ -131,7 +131,13 @@ def test_markdown_and_figures_are_written(reproduction):
 def test_monte_carlo_study_is_reproducible_and_summarised():
     a = montecarlo.run_study(3, jobs=1, duration=8.0)
     b = montecarlo.run_study(3, jobs=2, duration=8.0)
-    assert a['runs'] == b['runs']           # the same per-run figures, in- or out-of-process
+
+    def figures(study):
+        return {law: [{k: v for k, v in r.items() if k != 'cpu_time'} for r in runs]
+                for law, runs in study['runs'].items()}
+    # the same per-run figures, in or out of process
+    assert figures(a) == figures(b)
+    assert all(r['cpu_time'] > 0.0 for runs in a['runs'].values() for r in runs)
     for law in montecarlo.LAWS:
         s = a['summary'][law]
         assert s['runs'] == 3 and s['errors'] == 0
