@@ -207,7 +207,8 @@ def test_reacquires_a_restarted_fc_and_re_requests_intervals(rig):
     assert fc2.intervals[30] == pytest.approx(1 / 4.0)              # a fresh boot: defaults
     assert wait_for(lambda: up(core) and fc2.intervals[30] == pytest.approx(1 / 25.0), 4.0)
     assert core.status()['acquisitions'] == 2 and core.status()['link_losses'] == 1
-    assert fc2.received.get('COMMAND_LONG', 0) >= 5
+    assert wait_for(lambda: fc2.received.get('COMMAND_LONG', 0) >= 5, 3.0)   # all five
+    assert wait_for(lambda: set(core.status()['intervals'].values()) == {'ACCEPTED'}, 2.0)
 
 
 def test_a_quick_reboot_is_seen_and_intervals_re_requested(rig):

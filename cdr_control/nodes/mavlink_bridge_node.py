@@ -27,7 +27,6 @@ present the node runs, reports the link down on ``/diagnostics`` and keeps retry
 import sys
 from typing import Any, Dict, Optional
 
-from cdr_control.mavlink.bridge import BridgeConfig, BridgeCore
 from cdr_control.mavlink.commands import (AUTOPILOTS, describe, MIXING_MODES, OUTPUT_MODES,
                                           OutputConfig, SATURATION_MODES)
 from cdr_control.mavlink.connection import is_loopback, parse_connection
@@ -39,6 +38,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 import rclpy
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.task import Future
 from sensor_msgs.msg import Imu
@@ -122,9 +122,9 @@ BRIDGE_KEYS = ('connection', 'baud', 'source_system', 'source_component', 'targe
                'ack_timeout', 'command_attempts')
 
 
-def build_config(values: Dict[str, Any]) -> BridgeConfig:
+def build_config(values: Dict[str, Any]):
     """
-    Return the :class:`BridgeConfig` for a set of parameter values.
+    Return the :class:`~cdr_control.mavlink.bridge.BridgeConfig` for parameter values.
 
     Parameters
     ----------
@@ -137,6 +137,10 @@ def build_config(values: Dict[str, Any]) -> BridgeConfig:
         The configuration (ValueError when the output part is invalid).
 
     """
+    # pymavlink (imported by the bridge module) takes a while to import: it is imported here,
+    # after rclpy.init() has installed the signal handlers, so SIGINT / SIGTERM during start-up
+    # still end the process cleanly.
+    from cdr_control.mavlink.bridge import BridgeConfig
     output = OutputConfig(**{k: values[k] for k in OUTPUT_KEYS})
     fields = {k: values[k] for k in BRIDGE_KEYS}
     fields['mode'] = fields['mode'].strip().upper()
@@ -182,6 +186,7 @@ class MavlinkBridgeNode(Node):
         self.create_service(Trigger, '~/set_mode', self._on_set_mode)
         self._diag_timer = self.create_timer(self.params['diagnostics_period'],
                                              self.publish_diagnostics)
+        from cdr_control.mavlink.bridge import BridgeCore
         self.core = BridgeCore(config, on_odometry=self._publish_odom,
                                on_imu=self._publish_imu, on_event=self._on_event)
         self.get_logger().info(f'mavlink_bridge: {config.connection}, target system '
@@ -199,7 +204,7 @@ class MavlinkBridgeNode(Node):
         super().destroy_node()
 
     # ------------------------------------------------------------------ parameters
-    def _check_key_at_start(self, config: BridgeConfig) -> None:
+    def _check_key_at_start(self, config) -> None:
         path = config.signing_key_file
         if not path:
             self.get_logger().warning('MAVLink signing is off (signing_key_file empty): any '
@@ -418,9 +423,19 @@ def command_status(s: Dict[str, Any]):
     return common.OK, text, values
 
 
+def _make_node() -> MavlinkBridgeNode:
+    """Build the node; a shutdown (SIGINT / SIGTERM) while it is being built is a clean stop."""
+    try:
+        return MavlinkBridgeNode()
+    except Exception:
+        if not rclpy.ok():
+            raise ExternalShutdownException() from None
+        raise
+
+
 def main(args=None) -> None:
     """Run the node until SIGINT or SIGTERM (exit 0)."""
-    sys.exit(run_node(MavlinkBridgeNode, args=args))
+    sys.exit(run_node(_make_node, args=args))
 
 
 if __name__ == '__main__':
