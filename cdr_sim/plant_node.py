@@ -10,14 +10,27 @@ sees) at ``odom_rate_hz`` of simulated time, ``sim/terrain`` (std_msgs/String, r
 transient local: the true domain under the robot, from the plant's own terrain map
 ``water_polygons``, or fixed by ``domain``) and ``/diagnostics``.
 
-Integration: fixed RK4 steps of ``step`` (1 ms), in batches: a steady-clock timer ticks
-every ``tick_period / real_time_factor`` wall seconds and each tick integrates the steps
-due, so simulated time stays locked to wall time x ``real_time_factor`` (up to
-``max_catch_up`` ticks are caught up at once; beyond that the plant drops the time and
-counts an overrun). With ``publish_clock`` the plant drives ``/clock`` (simulated time from
-``start_time``; every message it publishes is stamped with it) so the rest of the graph can
-run with ``use_sim_time`` at a multiple of real time; without it the plant runs against the
-wall clock (``real_time_factor`` must be 1 and the stamps are the node clock's).
+Integration: fixed RK4 steps of ``step`` (1 ms), in batches of ``tick_period`` (10 ms, 10
+steps): a steady-clock timer at twice the tick rate integrates the ticks that are due
+(``max_catch_up`` per callback, 1 by default, so the other nodes answer each tick's odometry
+before the next one), keeping simulated time locked to wall time x ``real_time_factor``. A
+plant more than ``max_backlog`` ticks behind drops the backlog and counts an overrun (the
+simulated time then runs slower than asked; everything stays consistent in simulated time).
+
+With ``publish_clock`` the plant drives ``/clock`` (simulated time from ``start_time``; every
+message it publishes is stamped with it) so the rest of the graph can run with
+``use_sim_time`` at a multiple of real time; without it the plant runs against the wall
+clock (``real_time_factor`` must be 1 and the stamps are the node clock's).
+
+Lockstep (``lockstep``, on by default): while commands are coming in (a command younger than
+``command_timeout``), the next tick waits until each live command stream has answered the
+last odometry (a command stamped at or after it: the controllers stamp their commands with
+the odometry's stamp; an unstamped command, e.g. from a teleop tool, takes no part), for at
+most ``lockstep_timeout`` of wall time. The simulated odometry-to-command latency is then
+that of the real graph (a fraction of a tick) instead of one or two ticks of executor and
+scheduling order, also at a real-time factor above 1 and with every node in one process; a
+graph too slow for the factor slows the simulation down instead of adding delay. Without
+commands (or with lockstep off) the plant runs freely.
 
 Model parameters of both domains come from the ``plant`` section of the domain params files
 (``ground_params_file`` / ``water_params_file``, by default the package's
@@ -85,8 +98,15 @@ def parameter_specs() -> List[common.ParamSpec]:
         common.ParamSpec('tick_period', 0.01,
                          'Simulated time integrated per timer tick (a multiple of step)',
                          low=0.0, high=0.1, low_open=True, unit='s', read_only=True),
-        common.ParamSpec('max_catch_up', 5, 'Ticks integrated at once when behind', low=1,
-                         high=100),
+        common.ParamSpec('max_catch_up', 1, 'Ticks integrated in one timer callback (1: the '
+                         'other nodes answer every tick)', low=1, high=100),
+        common.ParamSpec('max_backlog', 10, 'Ticks the plant may fall behind real time '
+                         'before it drops them (and counts an overrun)', low=1, high=1000),
+        common.ParamSpec('lockstep', True,
+                         'Wait (up to lockstep_timeout) for the commands that answer the last '
+                         'odometry before the next tick, while commands are coming in'),
+        common.positive('lockstep_timeout', 0.05,
+                        'Longest wait for an answer to the last odometry (wall time)', 's'),
         common.positive('command_timeout', 0.2,
                         'A command older than this (simulated time) counts as zero', 's'),
         common.ParamSpec('publish_clock', False,
@@ -246,6 +266,14 @@ class PlantNode(Node):
         self._torque = 0.0
         self._thrust_ns: Optional[int] = None
         self._torque_ns: Optional[int] = None
+        # Header stamps (ns) of the last commands and of the last odometry (lockstep).
+        self._thrust_stamp = -1
+        self._torque_stamp = -1
+        self._odom_stamp = -1
+        self._odom_wall = 0.0
+        self.lockstep_waits = 0
+        self._waiting = False
+        self.lockstep_timeouts = 0
         self.stale_steps = 0
         self.overruns = 0
         self.ticks = 0
@@ -269,7 +297,9 @@ class PlantNode(Node):
         self._wall0: Optional[float] = None
         self._sim0_ns = self._now_ns()
         self._tick_wall = values['tick_period'] / values['real_time_factor']
-        self._timer = self.create_timer(self._tick_wall, self._on_tick,
+        # The timer runs at twice the tick rate, so that a backlog is caught up one tick at a
+        # time with the other nodes' callbacks in between.
+        self._timer = self.create_timer(self._tick_wall / 2.0, self._on_tick,
                                         clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.diagnostics = common.DiagnosticsPublisher(self, self._status)
         x, y, psi = setup['state'][:3]
@@ -345,7 +375,7 @@ class PlantNode(Node):
             self._next_odom_ns = self._now_ns()
         if 'real_time_factor' in changed:
             self._tick_wall = values['tick_period'] / values['real_time_factor']
-            self._timer.timer_period_ns = int(round(self._tick_wall * 1e9))
+            self._timer.timer_period_ns = int(round(self._tick_wall / 2.0 * 1e9))
             self._rebase()
         self.get_logger().info('parameters changed: ' + ', '.join(
             f'{k}={v!r}' for k, v in changed.items()))
@@ -364,6 +394,9 @@ class PlantNode(Node):
             return
         self._thrust = force
         self._thrust_ns = self._now_ns()
+        self._thrust_stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if self._waiting:
+            self._on_tick()             # the answer the tick waited for: go on at once
 
     def _on_torque(self, msg: WrenchStamped) -> None:
         try:
@@ -373,6 +406,9 @@ class PlantNode(Node):
             return
         self._torque = torque
         self._torque_ns = self._now_ns()
+        self._torque_stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        if self._waiting:
+            self._on_tick()             # the answer the tick waited for: go on at once
 
     # The loop ----------------------------------------------------------------------------
     def _on_tick(self) -> None:
@@ -382,17 +418,38 @@ class PlantNode(Node):
         due = int((time.monotonic() - self._wall0) / self._tick_wall) - self.ticks
         if due <= 0:
             return
-        limit = self.params['max_catch_up']
-        if due > limit:
+        backlog = self.params['max_backlog']
+        if due > backlog:
             self.overruns += 1
             self.warner.warn('overrun', f'plant behind real time x '
                              f'{self.params["real_time_factor"]:g} by {due} ticks: '
                              'dropping the backlog')
-            self.ticks += due - limit
-            due = limit
-        self.integrate(due * self._steps_per_tick)
-        self.ticks += due
+            self.ticks += due - 1
+            due = 1
+        if self.params['lockstep'] and self._waiting_for_commands():
+            self._waiting = True
+            return
+        self._waiting = False
+        n = min(due, self.params['max_catch_up'])
+        self.integrate(n * self._steps_per_tick)
+        self.ticks += n
         self._publish_clock()
+
+    def _waiting_for_commands(self) -> bool:
+        """Return whether a live controller has not yet answered the last odometry."""
+        now = self._now_ns()
+        timeout_ns = int(self.params['command_timeout'] * 1e9)
+        for received, stamp in ((self._thrust_ns, self._thrust_stamp),
+                                (self._torque_ns, self._torque_stamp)):
+            if received is None or now - received > timeout_ns or stamp <= 0 or \
+                    stamp >= self._odom_stamp:
+                continue                    # not live, unstamped, or it has answered
+            if time.monotonic() - self._odom_wall > self.params['lockstep_timeout']:
+                self.lockstep_timeouts += 1
+                return False
+            self.lockstep_waits += 1
+            return True
+        return False
 
     def integrate(self, steps: int) -> None:
         """Integrate ``steps`` RK4 steps with the current commands, publishing on the way."""
@@ -434,6 +491,8 @@ class PlantNode(Node):
         x, y, psi, u, v, r = self.plant.odometry()
         msg = self._odom
         msg.header.stamp = self._stamp()
+        self._odom_stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        self._odom_wall = time.monotonic()
         pose = msg.pose.pose
         pose.position.x = x
         pose.position.y = y
@@ -465,6 +524,8 @@ class PlantNode(Node):
         values = dict(plant.diagnostics())
         values.update({'achieved_real_time_factor': sim / wall if wall > 0.0 else 0.0,
                        'overruns': self.overruns, 'stale_steps': self.stale_steps,
+                       'lockstep_waits': self.lockstep_waits,
+                       'lockstep_timeouts': self.lockstep_timeouts,
                        'dropped_commands': self.warner.counts.get('cmd/thrust', 0)
                        + self.warner.counts.get('cmd/torque', 0)})
         now = self._now_ns()

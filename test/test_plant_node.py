@@ -166,6 +166,35 @@ def test_malformed_commands_are_dropped(context):
         bench.close()
 
 
+@pytest.mark.parametrize('lockstep', [True, False])
+def test_lockstep_waits_for_the_answer_to_the_last_odometry(context, lockstep):
+    bench = Bench(context, plant(context, lockstep=lockstep, lockstep_timeout=5.0))
+    answering = [True]
+
+    def answer(odom):
+        if answering[0]:
+            msg = WrenchStamped()
+            msg.header.stamp = odom.header.stamp        # as the controllers do
+            msg.wrench.force.x = 1.0
+            bench.thrust.publish(msg)
+    bench.probe.create_subscription(Odometry, 'odom', answer, 50)
+    try:
+        bench.spin(0.8)
+        t0 = bench.node.plant.time
+        assert t0 > 0.3 and bench.node._thrust_ns is not None
+        answering[0] = False
+        bench.spin(1.0)
+        advanced = bench.node.plant.time - t0
+        if lockstep:
+            # No answer to the last odometry: the plant holds (a tick at most).
+            assert advanced <= 0.011, advanced
+            assert bench.node.lockstep_waits > 0
+        else:
+            assert advanced > 0.5, advanced
+    finally:
+        bench.close()
+
+
 @pytest.mark.parametrize('factor', [1.0, 4.0])
 def test_clock_advances_at_the_requested_factor(context, factor):
     bench = Bench(context, plant(context, publish_clock=True, real_time_factor=factor))
@@ -244,6 +273,8 @@ BAD_START_VALUES = [
     ('initial.x', math.nan, r'finite'),
     ('ground_params_file', '/nonexistent.yaml', r'cannot read'),
     ('max_catch_up', 0, r'in \[1, 100\]'),
+    ('max_backlog', 0, r'in \[1, 1000\]'),
+    ('lockstep_timeout', 0.0, r'must be > 0'),
 ]
 
 
