@@ -2,6 +2,7 @@
 """Shared test fixtures: the repository root, the install space, an isolated DDS domain."""
 
 import os
+import time
 
 import pytest
 
@@ -45,3 +46,33 @@ def ros_domain(monkeypatch):
 def repo_root():
     """Return the repository root (the package source)."""
     return ROOT
+
+
+def wait_for_nodes(names, timeout=30.0, alive=None):
+    """
+    Wait until every node in ``names`` is in the ROS graph of this process's domain.
+
+    ``alive`` is an optional callable that returns None while the watched process runs
+    (``Popen.poll``); the wait ends early when it returns anything else. Returns True when all
+    nodes were seen.
+    """
+    import rclpy
+    from rclpy.context import Context
+
+    context = Context()
+    rclpy.init(context=context)
+    try:
+        probe = rclpy.create_node('cdr_test_graph_probe', context=context)
+        try:
+            deadline = time.monotonic() + timeout
+            while time.monotonic() < deadline:
+                if alive is not None and alive() is not None:
+                    return False
+                if set(names) <= set(probe.get_node_names()):
+                    return True
+                time.sleep(0.1)
+            return False
+        finally:
+            probe.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)

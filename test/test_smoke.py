@@ -4,9 +4,8 @@
 import os
 import signal
 import subprocess
-import time
 
-from conftest import executable
+from conftest import executable, wait_for_nodes
 import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -22,8 +21,11 @@ def test_executable_starts_and_stops_cleanly(name, sig, ros_domain):
     proc = subprocess.Popen([exe, '--ros-args', '--params-file', params],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        time.sleep(1.5)
+        # Signal the node once it is up (in the graph), not at a guessed time: under load the
+        # imports alone can take seconds.
+        up = wait_for_nodes({name}, timeout=60.0, alive=proc.poll)
         assert proc.poll() is None, f'{name} exited early:\n{proc.stderr.read()}'
+        assert up, f'{name} did not appear in the ROS graph'
         proc.send_signal(sig)
         out, err = proc.communicate(timeout=10)
     finally:
