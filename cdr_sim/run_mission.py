@@ -59,7 +59,11 @@ DOMAINS = ('ground', 'water')
 NODES = ['plant', 'terrain_manager', 'guidance', 'speed_controller', 'yaw_rate_controller']
 MAVLINK_NODES = ['terrain_manager', 'guidance', 'speed_controller', 'yaw_rate_controller',
                  'mavlink_bridge']
+SOURCES = ('plant', 'fake_fc', 'mavlink_bridge')
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_NODE, EXIT_SIGINT, EXIT_SIGTERM = 0, 1, 2, 3, 130, 143
+#: The plant's real-time factor while the graph comes up: sim time crawls (20 ms a second)
+#: so the robot does not stand under the disturbances while DDS discovery completes.
+STARTUP_RTF = 0.02
 LATCHED = QoSProfile(depth=1, history=HistoryPolicy.KEEP_LAST,
                      reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -457,6 +461,8 @@ def parse_progress(text):
         out['done'] = data['done']
     if isinstance(data.get('state'), str):
         out['state'] = data['state']
+    if isinstance(data.get('mission'), int):
+        out['mission'] = data['mission']
     for key in ('y_e', 'cross_track_error'):
         if isinstance(data.get(key), (int, float)):
             out['y_e'] = float(data[key])
@@ -553,15 +559,16 @@ class MissionRun:
 
     # -- steps --------------------------------------------------------------------------------
 
-    def _start_nodes(self):
+    def _start_nodes(self, names):
         env = self.cfg.launcher.environment(os.environ)
         env['PYTHONUNBUFFERED'] = '1'
         env['RCUTILS_COLORIZED_OUTPUT'] = '0'
         env['ROS_LOG_DIR'] = os.path.join(self.cfg.out, 'logs', 'ros')
         logs = os.path.join(self.cfg.out, 'logs')
         for name, argv in self.cfg.commands():
-            self.procs.append(ManagedProcess(name, argv, os.path.join(logs, name + '.log'),
-                                             env))
+            if name in names:
+                self.procs.append(ManagedProcess(name, argv, os.path.join(logs, name + '.log'),
+                                                 env))
 
     def _check_procs(self):
         for p in self.procs:
@@ -576,10 +583,13 @@ class MissionRun:
     def _spin(self, timeout=0.05):
         rclpy.spin_once(self.node, timeout_sec=timeout)
 
-    def _wait_graph(self):
-        deadline = time.monotonic() + self.cfg.startup_timeout
-        expected = set(self.cfg.node_names())
-        clock_first = None
+    def _wait_for(self, what, conditions, deadline):
+        """
+        Spin until every condition holds; False if a stop signal came first.
+
+        ``conditions`` maps a description (shown while waiting, and in the error at the
+        deadline) to a function returning bool.
+        """
         last_poll = 0.0
         while True:
             if self.stop.signum is not None:
@@ -590,32 +600,109 @@ class MissionRun:
             if now - last_poll > 0.5:
                 self.recorder.poll()
                 last_poll = now
-            names = {n for n, _ in self.node.get_node_names_and_namespaces()}
-            missing = sorted(expected - names)
-            t = self._now()
-            if t > 0.0 and clock_first is None:
-                clock_first = t
-            clock_ok = self.cfg.use_sim_time is False or (
-                clock_first is not None and t > clock_first)
-            listening = self.node.count_subscribers('waypoints') > 0
-            odom_ok = self.recorder.counts().get('odom', 0) > 0
-            if not missing and clock_ok and listening and odom_ok:
+            missing = [text for text, check in conditions.items() if not check()]
+            if not missing:
                 return True
             if now > deadline:
-                what = []
-                if missing:
-                    what.append('nodes not seen: ' + ', '.join(missing))
-                if not clock_ok:
-                    what.append('/clock not advancing')
-                if not listening:
-                    what.append('nobody subscribes to waypoints')
-                if not odom_ok:
-                    what.append('no odom')
-                raise RunError('the graph did not come up within {:.0f} s ({})'.format(
-                    self.cfg.startup_timeout, '; '.join(what)))
-            self.progress.show('waiting for the graph: {} of {} nodes{}{}'.format(
-                len(expected) - len(missing), len(expected),
-                '' if clock_ok else ', clock not running yet', '' if odom_ok else ', no odom'))
+                raise RunError('{} within {:.0f} s: still waiting for {}'.format(
+                    what, self.cfg.startup_timeout, '; '.join(missing)))
+            self.progress.show('waiting for {}'.format(missing[0]))
+
+    def _nodes_seen(self, names):
+        def check():
+            seen = {n for n, _ in self.node.get_node_names_and_namespaces()}
+            return set(names) <= seen
+        return check
+
+    def _clock_running(self):
+        first = []
+
+        def check():
+            t = self._now()
+            if t <= 0.0:
+                return False
+            if not first:
+                first.append(t)
+            return t > first[0]
+        return check
+
+    def _start_graph(self):
+        """
+        Bring the graph up and hand the mission over; False if a stop signal came first.
+
+        Plant mode: the onboard nodes first; once they listen (guidance on ``waypoints``,
+        controllers publishing, a terrain mode out) the mission is published (latched) and
+        the guidance has taken it, the plant starts and drives ``/clock`` from 0: the
+        mission runs from sim time 0 as the scenario says, without the robot standing
+        under the disturbances while the graph comes up. MAVLink mode: everything at once,
+        odometry from the bridge, arming through the bridge, then the mission.
+        """
+        cfg = self.cfg
+        deadline = time.monotonic() + cfg.startup_timeout
+        counts = self.recorder.counts
+        if cfg.mavlink:
+            self._start_nodes([n for n, _ in cfg.commands()])
+            ok = self._wait_for('the graph did not come up', {
+                'the nodes': self._nodes_seen(cfg.node_names()),
+                'the guidance to listen on waypoints':
+                    lambda: self.node.count_subscribers('waypoints') > 0,
+                'odometry from the bridge': lambda: counts().get('odom', 0) > 0,
+            }, deadline)
+            if not ok or not self._arm():
+                return False
+            self._send_mission(self._now())
+            return True
+        # Plant mode: all nodes at once, the plant crawling (STARTUP_RTF) until the loop is
+        # closed, then at the requested real-time factor.
+        self._start_nodes([n for n, _ in cfg.commands()])
+        ok = self._wait_for('the graph did not come up', {
+            'the nodes': self._nodes_seen(cfg.node_names()),
+            'the guidance to listen on waypoints':
+                lambda: self.node.count_subscribers('waypoints') > 0,
+            'the controllers to publish commands':
+                lambda: (self.node.count_publishers('cmd/thrust') > 0 and
+                         self.node.count_publishers('cmd/torque') > 0),
+            'a terrain mode': lambda: counts().get('terrain/mode', 0) > 0,
+            '/clock': self._clock_running(),
+            'odometry': lambda: counts().get('odom', 0) > 0,
+        }, deadline)
+        if not ok:
+            return False
+        self._send_mission(self._now())
+        ok = self._wait_for('the guidance did not take the mission', {
+            'the guidance to take the mission':
+                lambda: (self.state.get('mission', 0) >= 1 or not self._guidance_progress),
+            'setpoints from the guidance': lambda: counts().get('setpoint/twist', 0) > 0,
+        }, deadline)
+        if not ok:
+            return False
+        # A moment for the commands caused by those setpoints to reach the plant.
+        settle = time.monotonic() + 1.0
+        if not self._wait_for('', {'the loop to close': lambda: time.monotonic() > settle},
+                              deadline + 5.0):
+            return False
+        return self._set_plant_rate(cfg.real_time_factor, deadline + 10.0)
+
+    def _set_plant_rate(self, factor, deadline):
+        """Set the plant's ``real_time_factor`` through its parameter service."""
+        from rcl_interfaces.srv import SetParameters
+        client = self.node.create_client(SetParameters, '/plant/set_parameters')
+        ok = self._wait_for('the plant parameter service did not appear', {
+            'the plant parameter service': client.service_is_ready}, deadline)
+        if not ok:
+            return False
+        request = SetParameters.Request(parameters=[
+            Parameter('real_time_factor', value=float(factor)).to_parameter_msg()])
+        future = client.call_async(request)
+        ok = self._wait_for('the plant did not answer', {
+            'the plant to take the real-time factor': future.done}, deadline)
+        if not ok:
+            return False
+        result = future.result().results[0] if future.result() else None
+        if result is None or not result.successful:
+            raise RunError('the plant refused real_time_factor {}: {}'.format(
+                factor, result.reason if result else 'no answer'))
+        return True
 
     def _arm(self, timeout=20.0):
         """Arm the (simulated) flight controller through the bridge's ``~/arm`` service."""
@@ -644,12 +731,12 @@ class MissionRun:
         raise RunError('could not arm the flight controller within {:.0f} s ({})'.format(
             timeout, last))
 
-    def _send_mission(self):
+    def _send_mission(self, t_start):
         from cdr_control.guidance import WaypointPath
         self._replay = WaypointPath(self.cfg.waypoints,
                                     acceptance_radius=self.cfg.mission.acceptance_radius)
         self._mission_pub = self.node.create_publisher(Path, 'waypoints', LATCHED)
-        self.t_start = self._now()
+        self.t_start = t_start
         self._mission_pub.publish(make_path(self.cfg.waypoints, stamp=self.node.get_clock()
                                             .now().to_msg()))
 
@@ -709,10 +796,8 @@ class MissionRun:
                 Parameter('use_sim_time', value=bool(cfg.use_sim_time))])
             self.recorder = Recorder(self.node, cfg.out)
             self.recorder.listeners.append(self._on_message)
-            self._start_nodes()
-            if self._wait_graph() and (not cfg.mavlink or self._arm()):
+            if self._start_graph():
                 self.wall['startup'] = time.monotonic() - wall0
-                self._send_mission()
                 code = self._run_loop()
                 self.wall['mission'] = time.monotonic() - wall0 - self.wall['startup']
             else:
@@ -731,7 +816,11 @@ class MissionRun:
                 self.stream.write('stopping {} processes\n'.format(len(self.procs)))
                 self.stream.flush()
             wall1 = time.monotonic()
-            how = stop_processes(self.procs)
+            # The simulated robot first (the source of /clock and odom), then the rest: the
+            # onboard nodes then stop with no high-rate traffic arriving.
+            first = [p for p in self.procs if p.name in SOURCES]
+            how = stop_processes(first)
+            how.update(stop_processes([p for p in self.procs if p.name not in SOURCES]))
             self.wall['stop'] = time.monotonic() - wall1
             if self.recorder is not None:
                 self.recorder.close()
@@ -1032,11 +1121,12 @@ def plant_params(cfg):
     The plant reads the run's ``scenario.yaml`` (start state, disturbances per domain, drifts;
     ``cdr_sim.scenarios``) itself, takes its terrain map from the scenario's water polygons
     (set explicitly: the params files carry a map of their own), its models from the run's
-    domain files, and drives ``/clock`` at the real-time factor.
+    domain files, and drives ``/clock``: at ``STARTUP_RTF`` while the graph comes up, then
+    (set by the orchestrator) at the run's real-time factor.
     """
     return {
         'publish_clock': True,
-        'real_time_factor': float(cfg.real_time_factor),
+        'real_time_factor': STARTUP_RTF,
         'seed': int(cfg.seed),
         'scenario': cfg.scenario_path,
         'water_polygons': [_polygon_string(p) for p in cfg.mission.water] or [''],
