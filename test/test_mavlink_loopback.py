@@ -61,6 +61,9 @@ class Rig:
                           on_event=lambda n, t: self.events.append((time.monotonic(), n, t)))
         core.start()
         self.cores.append(core)
+        # Let the loop thread open (bind) the link first, so the FC's first heartbeat lands.
+        wait_for(lambda: core.status()['counters']['opens'] +
+                 core.status()['counters']['open_failures'] > 0, 2.0)
         return core
 
     def fc(self, **kwargs):
@@ -112,10 +115,10 @@ def test_commands_reach_the_fc_with_the_right_signs_and_scaling(rig):
     fc = rig.fc(start=(0.0, 0.0, 0.0))
     assert wait_for(lambda: up(core)), core.status()['link_reason']
     assert arm(core) == 'ACCEPTED' and fc.armed
-    feed(core, 10.0, 1.25, 0.6)           # 0.4 throttle, T_r > 0: a left turn
+    feed(core, 10.0, 0.125, 0.6)          # 0.4 throttle, T_r > 0: a (gentle) left turn
     kind, (x, y, z, r), _ = fc.last_command
-    assert kind == 'MANUAL_CONTROL' and (x, y, z, r) == (0, -100, 400, 0)
-    assert fc.inputs == pytest.approx((0.4, -0.1))
+    assert kind == 'MANUAL_CONTROL' and (x, y, z, r) == (0, -10, 400, 0)
+    assert fc.inputs == pytest.approx((0.4, -0.01))
     left, right = fc.motors
     assert right > left > 0.0             # right wheel faster: counter-clockwise
     _, _, psi, u, _, yaw_rate = fc.plant.odometry()
@@ -326,12 +329,12 @@ def test_no_autopilot_absent_device_retries_with_a_clear_reason(rig):
 
 def test_arming_reports_the_real_ack_result(rig):
     core = rig.core()                      # listening first: the FC's first heartbeat lands
-    fc = rig.fc(prearm_delay=1.5)
+    fc = rig.fc(prearm_delay=2.0)
     assert wait_for(lambda: up(core))
     assert time.monotonic() - fc.boot_time < 1.0
     assert arm(core) == 'FAILED' and not fc.armed
     assert wait_for(lambda: 'PreArm' in core.status()['statustext'], 1.0)
-    time.sleep(max(0.0, fc.boot_time + 1.55 - time.monotonic()))
+    time.sleep(max(0.0, fc.boot_time + 2.05 - time.monotonic()))
     assert arm(core) == 'ACCEPTED' and fc.armed
     results = []
     core.request_arm(False, lambda r, c: results.append(r))

@@ -9,7 +9,7 @@ import subprocess
 import sys
 import time
 
-from cdr_control.geometry import quaternion_to_yaw
+from cdr_control.geometry import quaternion_to_yaw, ssa
 from cdr_control.nodes import common
 from cdr_control.nodes.mavlink_bridge_node import MavlinkBridgeNode
 from cdr_sim.fake_fc import FakeFlightController
@@ -106,23 +106,24 @@ def test_bridge_node_with_the_fake_fc(ros):
         assert future.result().success and future.result().message == 'arm: ACCEPTED'
         assert fc.armed and len(odoms) >= n_odom
 
-        # Commands: F_u 10 N, T_r 1.25 N m (a left turn) at 50 Hz for 1 s.
+        # Commands: F_u 10 N, T_r 0.125 N m (a gentle left turn) at 50 Hz for 1 s.
         t_end = time.monotonic() + 1.0
         yaw0 = quaternion_to_yaw(q.x, q.y, q.z, q.w)
         while time.monotonic() < t_end:
             thrust, torque = WrenchStamped(), WrenchStamped()
             thrust.wrench.force.x = 10.0
-            torque.wrench.torque.z = 1.25
+            torque.wrench.torque.z = 0.125
             thrust_pub.publish(thrust)
             torque_pub.publish(torque)
             spin_until(executor, lambda: False, 0.02)
-        assert fc.inputs == pytest.approx((0.4, -0.1))
-        assert fc.last_command[1] == (0, -100, 400, 0)
+        assert fc.inputs == pytest.approx((0.4, -0.01))
+        assert fc.last_command[1] == (0, -10, 400, 0)
         spin_until(executor, lambda: False, 0.1)
         o = odoms[-1]
         assert o.twist.twist.linear.x > 0.0 and o.twist.twist.angular.z > 0.0
         q = o.pose.pose.orientation
-        assert quaternion_to_yaw(q.x, q.y, q.z, q.w) > yaw0
+        # About +0.6 rad in 1 s (r' = 0.01 x 12.5 / 0.108 rad/s^2): turned left, not wrapped.
+        assert 0.05 < ssa(quaternion_to_yaw(q.x, q.y, q.z, q.w) - yaw0) < 2.5
         st = status_of(diags, 'mavlink_bridge: link')
         assert st is not None and st.level in (DiagnosticStatus.OK, DiagnosticStatus.WARN)
         assert values(st)['state'] == 'up' and values(st)['armed'] == 'true'
