@@ -11,9 +11,10 @@ transient local: the true domain under the robot, from the plant's own terrain m
 ``water_polygons``, or fixed by ``domain``) and ``/diagnostics``.
 
 Integration: fixed RK4 steps of ``step`` (1 ms), in batches of ``tick_period`` (10 ms, 10
-steps): a steady-clock timer at twice the tick rate integrates the ticks that are due
-(``max_catch_up`` per callback, 1 by default, so the other nodes answer each tick's odometry
-before the next one), keeping simulated time locked to wall time x ``real_time_factor``. A
+steps): a steady-clock timer at the tick rate integrates the ticks that are due (in lockstep
+with controllers, ``max_catch_up`` per callback, 1 by default, and the controllers' answers
+trigger the next due tick at once; otherwise all that are due), keeping simulated time
+locked to wall time x ``real_time_factor``. A
 plant more than ``max_backlog`` ticks behind drops the backlog and counts an overrun (the
 simulated time then runs slower than asked; everything stays consistent in simulated time).
 
@@ -98,8 +99,9 @@ def parameter_specs() -> List[common.ParamSpec]:
         common.ParamSpec('tick_period', 0.01,
                          'Simulated time integrated per timer tick (a multiple of step)',
                          low=0.0, high=0.1, low_open=True, unit='s', read_only=True),
-        common.ParamSpec('max_catch_up', 1, 'Ticks integrated in one timer callback (1: the '
-                         'other nodes answer every tick)', low=1, high=100),
+        common.ParamSpec('max_catch_up', 1, 'Ticks integrated in one timer callback while '
+                         'commands come in (1: the other nodes answer every tick)', low=1,
+                         high=100),
         common.ParamSpec('max_backlog', 10, 'Ticks the plant may fall behind real time '
                          'before it drops them (and counts an overrun)', low=1, high=1000),
         common.ParamSpec('lockstep', True,
@@ -297,9 +299,7 @@ class PlantNode(Node):
         self._wall0: Optional[float] = None
         self._sim0_ns = self._now_ns()
         self._tick_wall = values['tick_period'] / values['real_time_factor']
-        # The timer runs at twice the tick rate, so that a backlog is caught up one tick at a
-        # time with the other nodes' callbacks in between.
-        self._timer = self.create_timer(self._tick_wall / 2.0, self._on_tick,
+        self._timer = self.create_timer(self._tick_wall, self._on_tick,
                                         clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.diagnostics = common.DiagnosticsPublisher(self, self._status)
         x, y, psi = setup['state'][:3]
@@ -375,7 +375,7 @@ class PlantNode(Node):
             self._next_odom_ns = self._now_ns()
         if 'real_time_factor' in changed:
             self._tick_wall = values['tick_period'] / values['real_time_factor']
-            self._timer.timer_period_ns = int(round(self._tick_wall / 2.0 * 1e9))
+            self._timer.timer_period_ns = int(round(self._tick_wall * 1e9))
             self._rebase()
         self.get_logger().info('parameters changed: ' + ', '.join(
             f'{k}={v!r}' for k, v in changed.items()))
@@ -395,8 +395,8 @@ class PlantNode(Node):
         self._thrust = force
         self._thrust_ns = self._now_ns()
         self._thrust_stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        if self._waiting:
-            self._on_tick()             # the answer the tick waited for: go on at once
+        if self._waiting or self.params['lockstep']:
+            self._on_tick()             # an answer: the next tick may go on at once
 
     def _on_torque(self, msg: WrenchStamped) -> None:
         try:
@@ -407,8 +407,8 @@ class PlantNode(Node):
         self._torque = torque
         self._torque_ns = self._now_ns()
         self._torque_stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
-        if self._waiting:
-            self._on_tick()             # the answer the tick waited for: go on at once
+        if self._waiting or self.params['lockstep']:
+            self._on_tick()             # an answer: the next tick may go on at once
 
     # The loop ----------------------------------------------------------------------------
     def _on_tick(self) -> None:
@@ -430,10 +430,21 @@ class PlantNode(Node):
             self._waiting = True
             return
         self._waiting = False
-        n = min(due, self.params['max_catch_up'])
+        # In lockstep with a controller, one tick per callback (each tick's odometry is
+        # answered before the next; the answers themselves trigger the ticks that are due);
+        # otherwise catch up at once (a loaded machine wakes the process late).
+        lockstep = self.params['lockstep'] and self._commands_live()
+        n = min(due, self.params['max_catch_up']) if lockstep else due
         self.integrate(n * self._steps_per_tick)
         self.ticks += n
         self._publish_clock()
+
+    def _commands_live(self) -> bool:
+        """Return whether a command younger than command_timeout has been received."""
+        now = self._now_ns()
+        timeout_ns = int(self.params['command_timeout'] * 1e9)
+        return any(received is not None and now - received <= timeout_ns
+                   for received in (self._thrust_ns, self._torque_ns))
 
     def _waiting_for_commands(self) -> bool:
         """Return whether a live controller has not yet answered the last odometry."""
