@@ -146,8 +146,10 @@ class ControllerNode(Node):
         self._commands = 0
         self._msg = WrenchStamped()
         self._msg.header.frame_id = values['frame_id']
-        self._pub = self.create_publisher(WrenchStamped, self.COMMAND_TOPIC, common.STREAM_QOS)
-        self.create_subscription(Odometry, 'odom', self._on_odom, common.SENSOR_SUB_QOS)
+        self._pub = self.create_publisher(WrenchStamped, self.COMMAND_TOPIC, common.STREAM_QOS,
+                                          event_callbacks=common.hot_publisher_events())
+        self.create_subscription(Odometry, 'odom', self._on_odom, common.SENSOR_SUB_QOS,
+                                 event_callbacks=common.hot_subscription_events())
         self._setpoint_subscriptions()
         self._watch_timer = self.create_timer(1.0 / values['watchdog_rate_hz'], self._watch)
         self._diag = common.DiagnosticsPublisher(self, self._status,

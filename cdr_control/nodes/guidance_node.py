@@ -161,13 +161,16 @@ class GuidanceNode(Node):
         self._frame = values['frame_id']
         self._watchdog = common.InputWatchdog(('odom',), values['input_timeout'])
 
-        self._pose_pub = self.create_publisher(PoseStamped, 'setpoint/pose', common.STREAM_QOS)
+        hot = common.hot_publisher_events
+        self._pose_pub = self.create_publisher(PoseStamped, 'setpoint/pose', common.STREAM_QOS,
+                                               event_callbacks=hot())
         self._twist_pub = self.create_publisher(TwistStamped, 'setpoint/twist',
-                                                common.STREAM_QOS)
+                                                common.STREAM_QOS, event_callbacks=hot())
         self._progress_pub = self.create_publisher(String, 'guidance/progress',
                                                    common.LATCHED_QOS)
         self._done_pub = self.create_publisher(Bool, 'guidance/done', common.LATCHED_QOS)
-        self.create_subscription(Odometry, 'odom', self._on_odom, common.SENSOR_SUB_QOS)
+        self.create_subscription(Odometry, 'odom', self._on_odom, common.SENSOR_SUB_QOS,
+                                 event_callbacks=common.hot_subscription_events())
         self.create_subscription(Path, 'waypoints', self._on_path, common.LATCHED_QOS)
         self._pose = PoseStamped()
         self._pose.header.frame_id = self._frame

@@ -74,7 +74,8 @@ class SpeedControllerNode(_controller.ControllerNode):
     def _setpoint_subscriptions(self) -> None:
         self.create_subscription(TwistStamped, 'setpoint/twist',
                                  self._setpoint_callback('twist', common.parse_twist),
-                                 common.STREAM_QOS)
+                                 common.STREAM_QOS,
+                                 event_callbacks=common.hot_subscription_events())
 
     def _step(self, odom, dt: float) -> float:
         return self.controller.update(odom[3], self._sp_twist[0], dt)

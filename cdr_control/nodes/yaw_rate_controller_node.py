@@ -82,10 +82,12 @@ class YawRateControllerNode(_controller.ControllerNode):
     def _setpoint_subscriptions(self) -> None:
         self.create_subscription(PoseStamped, 'setpoint/pose',
                                  self._setpoint_callback('pose', common.parse_pose_yaw),
-                                 common.STREAM_QOS)
+                                 common.STREAM_QOS,
+                                 event_callbacks=common.hot_subscription_events())
         self.create_subscription(TwistStamped, 'setpoint/twist',
                                  self._setpoint_callback('twist', common.parse_twist),
-                                 common.STREAM_QOS)
+                                 common.STREAM_QOS,
+                                 event_callbacks=common.hot_subscription_events())
 
     def _step(self, odom, dt: float) -> float:
         return self.controller.update(odom[2], odom[5], self._sp_pose[2], self._sp_twist[1], dt)
