@@ -1,7 +1,8 @@
 """
 Micro-benchmarks of the per-step code and of closed-loop runs (``python -m cdr_sim.bench``).
 
-Prints the machine and, in microseconds per call (best of several repeats of ``timeit``):
+Prints the machine and, in microseconds of CPU time per call (best of several repeats of
+``timeit`` with ``time.process_time``):
 
 - each guidance law's ``update`` (LOS, ALOS, ELOS, FLOS) on a moving robot;
 - each speed and yaw controller's ``update`` (ASMIBC, ASMIBC_NO_ADAPT, IBC, SMC, PID);
@@ -9,11 +10,13 @@ Prints the machine and, in microseconds per call (best of several repeats of ``t
   + FLOS + speed ASMIBC + yaw ASMIBC);
 - the plant step (``cdr_sim.dynamics.Plant.step``, RK4);
 
-and simulated seconds per wall second of a closed-loop Case 1 (28 s at 1 kHz, RK4 plant, with
-the logging of :func:`cdr_sim.closed_loop.run_mission`) and of the Monte Carlo setting
-(100 Hz onboard step). Targets (issue 4): the full onboard step under 5 us, closed-loop Case 1
-at 150 simulated s per wall s or more. No assertions: the figures are printed (and written as
-JSON with ``--json FILE``).
+and simulated seconds per CPU second (and per wall second) of a closed-loop Case 1 (28 s at
+1 kHz, RK4 plant, with the logging of :func:`cdr_sim.closed_loop.run_mission`) and of the
+Monte Carlo settings (100 Hz onboard step). Targets (issue 4): the full onboard step under
+5 us, closed-loop Case 1 at 150 simulated s per wall s or more. CPU time is the primary clock
+because the cores of a shared machine make wall time count the waits for a core; on an idle
+machine the two agree. No assertions: the figures are printed (and written as JSON with
+``--json FILE``), with the load average.
 """
 
 import argparse
@@ -39,9 +42,15 @@ TARGET_ONBOARD_US = 5.0
 TARGET_SIM_RATE = 150.0
 
 
+#: The clock of every figure: the CPU time of this process. On a machine whose cores are
+#: shared with other work, wall time also counts the time spent waiting for a core; CPU time
+#: does not (cache and SMT sharing still slow it down somewhat).
+TIMER = time.process_time
+
+
 def _best_us(fn: Callable[[], None], number: int, repeat: int) -> float:
-    """Return the best per-call time in microseconds over ``repeat`` runs of ``number``."""
-    return min(timeit.repeat(fn, number=number, repeat=repeat)) / number * 1e6
+    """Return the best per-call CPU time in microseconds over ``repeat`` runs of ``number``."""
+    return min(timeit.repeat(fn, number=number, repeat=repeat, timer=TIMER)) / number * 1e6
 
 
 class _Motion:
@@ -123,7 +132,7 @@ def bench_plant(number: int, repeat: int) -> float:
 
 def bench_closed_loop(repeat: int = 3, duration: float = None) -> Dict[str, float]:
     """
-    Return simulated s per wall s of closed-loop Case 1 at 1 kHz and at 100 Hz control.
+    Return simulated s per CPU s (and per wall s) of closed-loop Case 1, 1 kHz and 100 Hz.
 
     Parameters
     ----------
@@ -135,7 +144,7 @@ def bench_closed_loop(repeat: int = 3, duration: float = None) -> Dict[str, floa
     Returns
     -------
     dict
-        Simulated seconds per wall second per setting.
+        Simulated seconds per CPU second per setting, and per wall second (``*_wall``).
 
     """
     scenario = case1()
@@ -143,15 +152,20 @@ def bench_closed_loop(repeat: int = 3, duration: float = None) -> Dict[str, floa
         scenario = scenario.with_changes(duration=duration)
     out = {}
     for key, kwargs in (('case1_1khz', {}),
+                        ('case1_1khz_log_10ms', {'log_period': 0.01}),
                         ('case1_100hz_control_1ms_plant', {'control_period': 0.01}),
                         ('case1_100hz_control_10ms_plant', {'control_period': 0.01,
                                                             'plant_dt': 0.01})):
         best = math.inf
+        best_wall = math.inf
         for _ in range(repeat):
+            c0 = TIMER()
             t0 = time.perf_counter()
             run_mission(scenario, 'flos', **kwargs)
-            best = min(best, time.perf_counter() - t0)
+            best_wall = min(best_wall, time.perf_counter() - t0)
+            best = min(best, TIMER() - c0)
         out[key] = scenario.duration / best
+        out[key + '_wall'] = scenario.duration / best_wall
     return out
 
 
@@ -185,6 +199,7 @@ def run(number: int = 20000, repeat: int = 5, loop_repeat: int = 3,
         'onboard_step_us': bench_onboard(number, repeat),
         'plant_step_us': bench_plant(number, repeat),
         'closed_loop_sim_s_per_wall_s': bench_closed_loop(loop_repeat, loop_duration),
+        'timer': 'time.process_time (CPU time of the process)',
         'load_average': list(os.getloadavg()) if hasattr(os, 'getloadavg') else None,
         'targets': {'onboard_step_us': TARGET_ONBOARD_US,
                     'case1_sim_s_per_wall_s': TARGET_SIM_RATE},
@@ -198,7 +213,7 @@ def report(fig: dict) -> str:
         lines.append('load average (1, 5, 15 min) at the end: '
                      + ', '.join(f'{v:.2f}' for v in fig['load_average'])
                      + ' (other processes share the cores; the figures are best-of)')
-    lines += ['', 'per call (us, best of repeats):']
+    lines += ['', 'per call (us of CPU time, best of repeats):']
     for law, us in fig['guidance_us'].items():
         lines.append(f'  guidance {law:16s} {us:7.2f}')
     for loop in ('speed', 'yaw'):
@@ -209,10 +224,10 @@ def report(fig: dict) -> str:
                  f'{TARGET_ONBOARD_US:g}: {"met" if onboard < TARGET_ONBOARD_US else "NOT met"}')
     lines.append(f'  plant step (RK4)         {fig["plant_step_us"]:7.2f}')
     lines.append('')
-    lines.append('closed loop (simulated s per wall s):')
+    lines.append('closed loop (simulated s per CPU s; *_wall: per wall s):')
     for key, rate in fig['closed_loop_sim_s_per_wall_s'].items():
         extra = ''
-        if key == 'case1_1khz':
+        if key in ('case1_1khz', 'case1_1khz_wall'):
             extra = (f'   target >= {TARGET_SIM_RATE:g}: '
                      f'{"met" if rate >= TARGET_SIM_RATE else "NOT met"}')
         lines.append(f'  {key:32s} {rate:8.1f}{extra}')
