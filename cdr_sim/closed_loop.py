@@ -30,6 +30,7 @@ Two entry points, both returning a :class:`RunLog` (numpy arrays, one per logged
   give: the paper assumes an adequate drive).
 """
 
+from itertools import chain
 import math
 import time as _time
 from typing import Dict, Mapping, Optional, Sequence
@@ -377,8 +378,7 @@ def run_mission(scenario: MissionScenario, guidance: str = 'flos', speed_law: st
         'wall_time': wall, 'plant_time': plant.time, 'clip_count': plant.clip_count,
         'domain_switches': plant.domain_switches,
     }
-    return RunLog(MISSION_COLUMNS, np.array(rows, dtype=float).reshape(-1, len(MISSION_COLUMNS)),
-                  meta)
+    return RunLog(MISSION_COLUMNS, _to_array(rows, len(MISSION_COLUMNS)), meta)
 
 
 # -- single-channel control scenarios --------------------------------------------------------
@@ -513,8 +513,13 @@ def run_control(scenario: ControlScenario, law: str, params: Optional[Mapping] =
     meta = {'scenario': scenario.name, 'channel': channel, 'law': law, 'params': params,
             'seed': seed, 'dt': dt, 'duration': scenario.duration, 'wall_time': wall,
             'max_output': ctrl.max_output}
-    return RunLog(CONTROL_COLUMNS, np.array(rows, dtype=float).reshape(-1, len(CONTROL_COLUMNS)),
-                  meta)
+    return RunLog(CONTROL_COLUMNS, _to_array(rows, len(CONTROL_COLUMNS)), meta)
+
+
+def _to_array(rows, width: int) -> np.ndarray:
+    """Return logged rows (tuples of floats and bools) as an (n, width) float array."""
+    return np.fromiter(chain.from_iterable(rows), dtype=float,
+                       count=len(rows) * width).reshape(-1, width)
 
 
 def _robot_domain(domain: str) -> str:
