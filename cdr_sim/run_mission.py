@@ -1093,10 +1093,19 @@ class RunConfig:
 
     def options(self):
         """Return the options of the run (recorded in run.json and summary.json)."""
-        return {'guidance': self.guidance or 'default', 'speed_law': self.speed_law or 'default',
-                'yaw_law': self.yaw_law or 'default', 'seed': self.seed,
+        return {'guidance': self._law('guidance', self.guidance, 'flos'),
+                'speed_law': self._law('speed_controller', self.speed_law, 'asmibc'),
+                'yaw_law': self._law('yaw_rate_controller', self.yaw_law, 'asmibc'),
+                'seed': self.seed,
                 'real_time_factor': self.real_time_factor, 'mavlink': self.mavlink,
                 'duration': self.duration, 'domain_id': self.domain_id}
+
+    def _law(self, node, chosen, default):
+        """Return the law a node runs: the option, else the params file's, else its default."""
+        if chosen:
+            return chosen
+        section = _node_params(self.domain_params[self.initial_domain], node)
+        return str(section.get('law') or default)
 
     def scenario_record(self):
         """Return the scenario as recorded in run.json."""

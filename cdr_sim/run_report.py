@@ -437,7 +437,7 @@ def make_plots(run, out_dir=None):
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
-    from matplotlib.patches import Polygon as PatchPolygon
+    from matplotlib.patches import Patch, Polygon as PatchPolygon
 
     out_dir = out_dir or run.run_dir
     files = []
@@ -455,16 +455,20 @@ def make_plots(run, out_dir=None):
                              run.info.get('options', {}).get('guidance', ''))
 
     # 1. Path over the terrain map.
-    fig, ax = plt.subplots(figsize=(7.5, 6.5))
     pts = np.array(run.waypoints) if run.waypoints else np.empty((0, 2))
+    # The view: the route and the robot's path (the water may reach far beyond them).
     xs = [odom.get('x', np.empty(0)), pts[:, 0] if pts.size else np.empty(0)]
     ys = [odom.get('y', np.empty(0)), pts[:, 1] if pts.size else np.empty(0)]
-    for poly in run.water:
-        xs.append(np.array([p[0] for p in poly]))
-        ys.append(np.array([p[1] for p in poly]))
+    if not any(a.size for a in xs):
+        for poly in run.water:
+            xs.append(np.array([p[0] for p in poly]))
+            ys.append(np.array([p[1] for p in poly]))
     allx = np.concatenate([a for a in xs if a.size]) if any(a.size for a in xs) else np.zeros(1)
     ally = np.concatenate([a for a in ys if a.size]) if any(a.size for a in ys) else np.zeros(1)
-    pad = 3.0
+    pad = max(3.0, 0.08 * max(float(np.ptp(allx)), float(np.ptp(ally))))
+    xr = float(np.ptp(allx)) + 2 * pad
+    yr = float(np.ptp(ally)) + 2 * pad
+    fig, ax = plt.subplots(figsize=(10.0, min(9.0, max(3.8, 7.6 * yr / xr + 1.0))))
     ax.set_facecolor('#efe6d2')
     for k, poly in enumerate(run.water):
         ax.add_patch(PatchPolygon(poly, closed=True, facecolor='#a9cfee', edgecolor='#4a90c8',
@@ -472,8 +476,12 @@ def make_plots(run, out_dir=None):
     if pts.size:
         ax.plot(pts[:, 0], pts[:, 1], '--', color='0.35', lw=1.0, label='route')
         ax.plot(pts[:, 0], pts[:, 1], 'o', color='0.2', ms=5)
+        labels = {}
         for i, (px, py) in enumerate(pts):
-            ax.annotate(str(i), (px, py), textcoords='offset points', xytext=(4, 4), fontsize=8)
+            labels.setdefault((round(px, 3), round(py, 3)), []).append(str(i))
+        for (px, py), names in labels.items():
+            ax.annotate('/'.join(names), (px, py), textcoords='offset points', xytext=(4, 4),
+                        fontsize=8)
     if t.size:
         ax.plot(odom['x'], odom['y'], color='tab:red', lw=1.6, label='robot (odom)')
         ax.plot(odom['x'][0], odom['y'][0], 's', color='tab:green', ms=7, label='start')
@@ -484,7 +492,9 @@ def make_plots(run, out_dir=None):
     ax.set_xlabel('x east [m]')
     ax.set_ylabel('y north [m]')
     ax.set_title('Path: ' + title)
-    ax.legend(loc='best', fontsize=8)
+    handles, _ = ax.get_legend_handles_labels()
+    handles.insert(0, Patch(facecolor='#efe6d2', edgecolor='0.6', label='ground'))
+    ax.legend(handles=handles, loc='upper left', bbox_to_anchor=(1.01, 1.0), fontsize=8)
     ax.grid(alpha=0.3)
     files.append(_save(fig, out_dir, 'path.png'))
 
