@@ -194,6 +194,12 @@ class TerrainManagerNode(Node):
         self._service_timer = self.create_timer(
             0.05, self._on_service_tick, clock=Clock(clock_type=ClockType.STEADY_TIME),
             autostart=False)
+        # A target that starts again (a new process) has lost the domain parameters: the
+        # graph is checked once a second for a new instance of each target (a new endpoint of
+        # its /parameter_events publisher) and the mode's parameters are set on it again.
+        self._instances: Dict[str, set] = {}
+        self._graph_timer = self.create_timer(
+            1.0, self._check_restarts, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.diagnostics = common.DiagnosticsPublisher(self, self._status)
         self._publish_mode()
         self.get_logger().info(
@@ -344,6 +350,41 @@ class TerrainManagerNode(Node):
         self._service_timer.reset()
         self._on_service_tick()
 
+    def _full_name(self, target: str) -> str:
+        if target.startswith('/'):
+            return target.rstrip('/')
+        return self.get_namespace().rstrip('/') + '/' + target
+
+    def _check_restarts(self) -> None:
+        seen: Dict[str, set] = {}
+        for info in self.get_publishers_info_by_topic('/parameter_events'):
+            name = info.node_namespace.rstrip('/') + '/' + info.node_name
+            seen.setdefault(name, set()).add(bytes(info.endpoint_gid))
+        for target in self.params['target_nodes']:
+            gids = seen.get(self._full_name(target), set())
+            known = self._instances.get(target)
+            self._instances[target] = (known or set()) | gids
+            if known is not None and gids - known:
+                self.get_logger().warning(f'{target} started again: setting the {self.mode} '
+                                          'parameters on it')
+                self._reapply(target)
+
+    def _reapply(self, target: str) -> None:
+        job = self._jobs.get(target)
+        if job is not None and job['state'] != 'done':
+            job['reapply'] = True      # after the call under way (maybe to the old process)
+            return
+        values = self.domain_parameters(self.mode, target)
+        if not values:
+            return
+        self._jobs[target] = {'mode': self.mode, 'pending': dict(values), 'accepted': [],
+                              'refused': {}, 'state': 'waiting', 'since': time.monotonic(),
+                              'future': None, 'generation': self._generation}
+        self.apply_report[target] = {'status': 'pending', 'mode': self.mode,
+                                     'detail': f'{len(values)} parameter(s), node restarted'}
+        self.applied_mode = None
+        self._service_timer.reset()
+
     def _send(self, target: str, job: Dict[str, Any]) -> None:
         atomic = self.params['atomic']
         client = self._client(target, atomic)
@@ -408,6 +449,9 @@ class TerrainManagerNode(Node):
 
     def _finish(self, target: str, job: Dict[str, Any], status: str, detail: str) -> None:
         job['state'] = 'done'
+        if job.pop('reapply', False):
+            self._reapply(target)
+            return
         self.apply_report[target] = {'status': status, 'mode': job['mode'], 'detail': detail}
         text = f'{job["mode"]} parameters on {target}: {status} ({detail})'
         if status == 'accepted':
