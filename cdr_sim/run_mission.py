@@ -768,6 +768,11 @@ class MissionRun:
                 self.message = 'mission completed in {:.1f} s'.format(self.t_done - self.t_start)
                 return EXIT_OK
             if t - self.t_start >= cfg.duration:
+                if cfg.fixed_time:
+                    self.outcome = 'completed'
+                    self.message = ('fixed-time run of {:.0f} s completed (the window of the '
+                                    'paper case; the route goes on)'.format(cfg.duration))
+                    return EXIT_OK
                 self.outcome = 'timeout'
                 self.message = 'mission not completed within {:.0f} s'.format(cfg.duration)
                 return EXIT_FAILED
@@ -974,6 +979,11 @@ class RunConfig:
         self.extra_params = [os.path.abspath(p) for p in (args.params or [])]
         self.waypoints = [tuple(map(float, p)) for p in mission.waypoints]
         self.initial_domain = mission.initial_domain
+        # A scenario analysed over a fixed time span (metric windows ending at its duration:
+        # the paper's Case 1 and Case 2) ends at its duration; the others at the route's end.
+        windows = getattr(mission, 'windows', ())
+        self.fixed_time = bool(windows) and abs(
+            max(w[1] for w in windows) - mission.duration) < 1e-6
         self.config_dir = _config_dir()
         if args.domain_id is not None:
             self.domain_id = int(args.domain_id)
@@ -1046,6 +1056,9 @@ class RunConfig:
                 'water_polygons': [_polygon_string(p) for p in self.mission.water] or [''],
             }),
         }
+        if not self.mission.water:
+            # No water anywhere: no geofence (it needs a polygon); the mode stays put.
+            params['terrain_manager']['sources'] = ['operator']
         if self.mavlink:
             params['mavlink_bridge'] = dict(sim, connection='udpin:127.0.0.1:{}'.format(
                 self.mavlink_port))
@@ -1098,7 +1111,8 @@ class RunConfig:
                 'yaw_law': self._law('yaw_rate_controller', self.yaw_law, 'asmibc'),
                 'seed': self.seed,
                 'real_time_factor': self.real_time_factor, 'mavlink': self.mavlink,
-                'duration': self.duration, 'domain_id': self.domain_id}
+                'duration': self.duration, 'domain_id': self.domain_id,
+                'fixed_time': self.fixed_time}
 
     def _law(self, node, chosen, default):
         """Return the law a node runs: the option, else the params file's, else its default."""
