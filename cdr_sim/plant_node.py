@@ -15,7 +15,7 @@ steps): a steady-clock timer at the tick rate integrates the ticks that are due 
 with controllers, ``max_catch_up`` per callback, 1 by default, and the controllers' answers
 trigger the next due tick at once; otherwise all that are due), keeping simulated time
 locked to wall time x ``real_time_factor``. A
-plant more than ``max_backlog`` ticks behind drops the backlog and counts an overrun (the
+plant more than ``max_lag`` seconds behind drops the backlog and counts an overrun (the
 simulated time then runs slower than asked; everything stays consistent in simulated time).
 
 With ``publish_clock`` the plant drives ``/clock`` (simulated time from ``start_time``; every
@@ -26,12 +26,13 @@ clock (``real_time_factor`` must be 1 and the stamps are the node clock's).
 Lockstep (``lockstep``, on by default): while commands are coming in (a command younger than
 ``command_timeout``), the next tick waits until each live command stream has answered the
 last odometry (a command stamped at or after it: the controllers stamp their commands with
-the odometry's stamp; an unstamped command, e.g. from a teleop tool, takes no part), for at
-most ``lockstep_timeout`` of wall time. The simulated odometry-to-command latency is then
-that of the real graph (a fraction of a tick) instead of one or two ticks of executor and
-scheduling order, also at a real-time factor above 1 and with every node in one process; a
-graph too slow for the factor slows the simulation down instead of adding delay. Without
-commands (or with lockstep off) the plant runs freely.
+the odometry's stamp; only a stream whose last command carried the stamp of a published
+odometry takes part, so a teleop tool's unstamped commands or a stale controller's watchdog
+zeros never hold the plant), for at most ``lockstep_timeout`` of wall time. The simulated
+odometry-to-command latency is then that of the real graph (a fraction of a tick) instead
+of one or two ticks of executor and scheduling order, also at a real-time factor above 1
+and with every node in one process; a graph too slow for the factor slows the simulation
+down instead of adding delay. Without commands (or with lockstep off) the plant runs freely.
 
 Model parameters of both domains come from the ``plant`` section of the domain params files
 (``ground_params_file`` / ``water_params_file``, by default the package's
@@ -48,9 +49,10 @@ disturbances per domain and the drifts (seeded from ``seed``). Without it, the `
 parameters describe them (all zero by default: a still robot stays still).
 """
 
+from collections import deque
 import sys
 import time
-from typing import Any, Dict, List, Optional
+from typing import Any, Deque, Dict, List, Optional
 
 from cdr_control import terrain
 from cdr_control.geometry import yaw_to_quaternion
@@ -102,8 +104,8 @@ def parameter_specs() -> List[common.ParamSpec]:
         common.ParamSpec('max_catch_up', 1, 'Ticks integrated in one timer callback while '
                          'commands come in (1: the other nodes answer every tick)', low=1,
                          high=100),
-        common.ParamSpec('max_backlog', 10, 'Ticks the plant may fall behind real time '
-                         'before it drops them (and counts an overrun)', low=1, high=1000),
+        common.positive('max_lag', 0.5, 'Wall time the plant may fall behind before it drops '
+                        'the backlog (and counts an overrun)', 's'),
         common.ParamSpec('lockstep', True,
                          'Wait (up to lockstep_timeout) for the commands that answer the last '
                          'odometry before the next tick, while commands are coming in'),
@@ -271,7 +273,10 @@ class PlantNode(Node):
         # Header stamps (ns) of the last commands and of the last odometry (lockstep).
         self._thrust_stamp = -1
         self._torque_stamp = -1
+        self._thrust_echo = False
+        self._torque_echo = False
         self._odom_stamp = -1
+        self._odom_stamps: Deque[int] = deque(maxlen=64)
         self._odom_wall = 0.0
         self.lockstep_waits = 0
         self._waiting = False
@@ -395,6 +400,7 @@ class PlantNode(Node):
         self._thrust = force
         self._thrust_ns = self._now_ns()
         self._thrust_stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        self._thrust_echo = self._thrust_stamp in self._odom_stamps
         if self._waiting or self.params['lockstep']:
             self._on_tick()             # an answer: the next tick may go on at once
 
@@ -407,6 +413,7 @@ class PlantNode(Node):
         self._torque = torque
         self._torque_ns = self._now_ns()
         self._torque_stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        self._torque_echo = self._torque_stamp in self._odom_stamps
         if self._waiting or self.params['lockstep']:
             self._on_tick()             # an answer: the next tick may go on at once
 
@@ -418,8 +425,7 @@ class PlantNode(Node):
         due = int((time.monotonic() - self._wall0) / self._tick_wall) - self.ticks
         if due <= 0:
             return
-        backlog = self.params['max_backlog']
-        if due > backlog:
+        if due * self._tick_wall > self.params['max_lag']:
             self.overruns += 1
             self.warner.warn('overrun', f'plant behind real time x '
                              f'{self.params["real_time_factor"]:g} by {due} ticks: '
@@ -450,11 +456,11 @@ class PlantNode(Node):
         """Return whether a live controller has not yet answered the last odometry."""
         now = self._now_ns()
         timeout_ns = int(self.params['command_timeout'] * 1e9)
-        for received, stamp in ((self._thrust_ns, self._thrust_stamp),
-                                (self._torque_ns, self._torque_stamp)):
-            if received is None or now - received > timeout_ns or stamp <= 0 or \
+        for received, stamp, echo in ((self._thrust_ns, self._thrust_stamp, self._thrust_echo),
+                                      (self._torque_ns, self._torque_stamp, self._torque_echo)):
+            if received is None or now - received > timeout_ns or not echo or \
                     stamp >= self._odom_stamp:
-                continue                    # not live, unstamped, or it has answered
+                continue                    # not live, not an answer to odometry, or answered
             if time.monotonic() - self._odom_wall > self.params['lockstep_timeout']:
                 self.lockstep_timeouts += 1
                 return False
@@ -503,6 +509,7 @@ class PlantNode(Node):
         msg = self._odom
         msg.header.stamp = self._stamp()
         self._odom_stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        self._odom_stamps.append(self._odom_stamp)
         self._odom_wall = time.monotonic()
         pose = msg.pose.pose
         pose.position.x = x

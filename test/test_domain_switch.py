@@ -5,13 +5,14 @@ Ground to water via the geofence: the five nodes in one process on a simulated c
 The plant drives ``/clock`` (at twice real time) and every other node runs with
 ``use_sim_time``. The robot starts on the ground at the origin with the ground parameters
 (``config/ground.yaml``, as ``--params-file`` would give them), drives east into a lake whose
-shore is at x = 12 m, and turns north 8 m inside the water. The test checks that the
+shore is at x = 8 m, and turns north 6 m inside the water. The test checks that the
 terrain manager switched to water once (no flapping), that every target node holds every
 value of its section of ``config/water.yaml`` (queried through its parameter service), that
 the plant's own parameters were not touched, and that the yaw rate stays within the water
 bound (1.5 rad/s) from the moment the switch has settled (the controller's effective bound
-has reached the water bound) to the end of the turn. One run (a module fixture, about 10 s
-of wall time on an idle machine) serves the four tests.
+has reached the water bound) to the end of the turn. One run (a module fixture: 15 s of
+simulated time, about 8 s of wall time on an idle machine, up to a minute on a loaded one)
+serves the four tests.
 """
 
 import math
@@ -36,10 +37,10 @@ from std_msgs.msg import String
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 GROUND = os.path.join(ROOT, 'config', 'ground.yaml')
 WATER = os.path.join(ROOT, 'config', 'water.yaml')
-LAKE = '[[12.0, -50.0], [100.0, -50.0], [100.0, 60.0], [12.0, 60.0]]'
+LAKE = '[[8.0, -50.0], [100.0, -50.0], [100.0, 60.0], [8.0, 60.0]]'
 TARGETS = ('guidance', 'speed_controller', 'yaw_rate_controller')
 REAL_TIME_FACTOR = 2.0
-SIM_DURATION = 19.0          # simulated seconds: ground leg, switch, water leg, the turn
+SIM_DURATION = 15.0          # simulated seconds: ground leg, switch, water leg, the turn
 WALL_LIMIT = 60.0
 LATCHED = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
@@ -79,7 +80,7 @@ def run():
                                 dwell_time=0.5, shore_margin=0.5,
                                 ground_params_file=GROUND, water_params_file=WATER)))
     guidance = GuidanceNode(context=context, parameter_overrides=overrides(
-        'guidance', dict(sim, waypoints=[0.0, 0.0, 20.0, 0.0, 20.0, 40.0], at_end='hold')))
+        'guidance', dict(sim, waypoints=[0.0, 0.0, 14.0, 0.0, 14.0, 40.0], at_end='hold')))
     speed = SpeedControllerNode(context=context,
                                 parameter_overrides=overrides('speed_controller', sim))
     yaw = YawRateControllerNode(context=context,
@@ -163,7 +164,7 @@ def test_yaw_rate_stays_within_the_water_bound_after_the_switch_settled(run):
     assert trace, 'the switch never settled'
     t_end, x_end, y_end, psi_end, _ = trace[-1]
     # The robot turned north inside the water (so the check below is not idle) ...
-    assert x_end > 15.0 and y_end > 3.0, trace[-1]
+    assert x_end > 11.0 and y_end > 2.0, trace[-1]
     assert abs(psi_end - math.pi / 2) < 0.4, psi_end
     rates = [abs(row[4]) for row in trace]
     assert max(rates) > 0.5 * run['water_bound']

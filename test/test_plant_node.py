@@ -277,7 +277,7 @@ BAD_START_VALUES = [
     ('initial.x', math.nan, r'finite'),
     ('ground_params_file', '/nonexistent.yaml', r'cannot read'),
     ('max_catch_up', 0, r'in \[1, 100\]'),
-    ('max_backlog', 0, r'in \[1, 1000\]'),
+    ('max_lag', 0.0, r'must be > 0'),
     ('lockstep_timeout', 0.0, r'must be > 0'),
 ]
 
