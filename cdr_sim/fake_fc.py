@@ -161,6 +161,11 @@ class FakeFlightController:
         Starting mode (INITIAL_MODE, MANUAL).
     plant_dt : float
         Integration step of the plant [s].
+    hold_until_driven : bool
+        Keep the plant (and its time) frozen until the first non-neutral motor output after
+        boot: a robot standing disarmed or with neutral commands does not drift under the
+        scenario's disturbances while the rest of the stack starts (they are accelerations of
+        a moving robot). False integrates from boot on.
     clock : callable
         Monotonic clock [s].
 
@@ -177,7 +182,7 @@ class FakeFlightController:
                  rc_mode: str = 'steer_throttle', throttle_channel: int = 3,
                  steering_channel: int = 1, pwm_range: Tuple[int, int, int] = (1100, 1500, 1900),
                  armed: bool = False, mode: str = 'MANUAL', plant_dt: float = 0.005,
-                 clock=time.monotonic) -> None:
+                 hold_until_driven: bool = True, clock=time.monotonic) -> None:
         if autopilot not in ('ardupilot', 'px4'):
             raise ValueError("autopilot must be 'ardupilot' or 'px4'")
         if rc_mode not in ('steer_throttle', 'passthrough'):
@@ -205,6 +210,7 @@ class FakeFlightController:
         self.steering_channel = int(steering_channel)
         self.pwm_range = tuple(int(v) for v in pwm_range)
         self.plant_dt = float(plant_dt)
+        self.hold_until_driven = bool(hold_until_driven)
         self.clock = clock
         self.plant = plant if plant is not None else dynamics.Plant(
             dynamics.ground_parameters(), state=(float(start[0]), float(start[1]),
@@ -241,6 +247,7 @@ class FakeFlightController:
         self.motors = (0.0, 0.0)          # (left, right)
         self.wrench = (0.0, 0.0)          # (F_u, T_r)
         self._slewed_throttle = 0.0
+        self.driven = not self.hold_until_driven
         self._last_step = now
         self._last_vel = None
         self.accel_flu = (0.0, 0.0, GRAVITY)
@@ -522,7 +529,9 @@ class FakeFlightController:
         self.motors = (left, right)
         thrust, torque = self.plant.limits.wrench_from_normalised(left, right)
         self.wrench = (thrust, torque)
-        if dt > 0.0:
+        if not self.driven and (left != 0.0 or right != 0.0):
+            self.driven = True
+        if dt > 0.0 and self.driven:
             steps = max(1, int(round(dt / self.plant_dt)))
             h = dt / steps
             for _ in range(steps):
@@ -702,6 +711,9 @@ def parse_args(argv=None) -> argparse.Namespace:
                    help='simulate a reboot this long after start [s]')
     p.add_argument('--reboot-downtime', type=float, default=2.0,
                    help='silence during the simulated reboot [s]')
+    p.add_argument('--no-hold', action='store_true',
+                   help='integrate the plant from boot (default: frozen until the first '
+                        'non-neutral motor output)')
     p.add_argument('--status-period', type=float, default=0.0,
                    help='print a status line every N s (0 = only at exit)')
     return p.parse_args(argv)
@@ -725,7 +737,7 @@ def main(argv=None) -> None:
             home=home, prearm_delay=args.prearm_delay, boot_delay=args.boot_delay,
             max_message_rate=args.max_message_rate, slew_rate=args.slew_rate,
             pilot_steer_type=args.pilot_steer_type, rc_mode=args.rc_mode, armed=args.armed,
-            mode=args.mode)
+            mode=args.mode, hold_until_driven=not args.no_hold)
         fc.open_link()
     except Exception as exc:   # one clear line, no traceback
         print(f'fake_flight_controller: error: {" ".join(str(exc).split())}', file=sys.stderr)

@@ -41,8 +41,8 @@ mavlink_bridge:
     # and the same passphrase on the autopilot (MAVProxy: signing setup <passphrase>).
     signing_key_file: ''
     # --- telemetry -------------------------------------------------------------------------
-    telemetry_rate_hz: 25.0     # ATTITUDE, LOCAL_POSITION_NED (odom rate); <= 40 on Rover
-    imu_rate_hz: 25.0           # SCALED_IMU (ArduPilot) / HIGHRES_IMU (PX4)
+    telemetry_rate_hz: 40.0     # ATTITUDE, LOCAL_POSITION_NED = the odom rate; Rover max 40
+    imu_rate_hz: 10.0           # SCALED_IMU (ArduPilot) / HIGHRES_IMU (PX4)
     status_rate_hz: 2.0         # GLOBAL_POSITION_INT, SYS_STATUS
     position_source: auto       # auto | local | global
     position_timeout: 1.0

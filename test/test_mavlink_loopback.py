@@ -194,7 +194,7 @@ def test_reacquires_a_restarted_fc_and_re_requests_intervals(rig):
     fc1 = rig.fc()
     assert wait_for(lambda: up(core) and core.status()['intervals'].get(
         'interval ATTITUDE') == 'ACCEPTED')
-    assert fc1.intervals[30] == pytest.approx(1 / 25.0)
+    assert fc1.intervals[30] == pytest.approx(1 / 40.0)
     fc1.stop()
     t_stop = time.monotonic()
     assert wait_for(lambda: not up(core), 3.0)
@@ -208,7 +208,7 @@ def test_reacquires_a_restarted_fc_and_re_requests_intervals(rig):
         core.status()['link'] == 'waiting'
     fc2 = rig.fc()
     assert fc2.intervals[30] == pytest.approx(1 / 4.0)              # a fresh boot: defaults
-    assert wait_for(lambda: up(core) and fc2.intervals[30] == pytest.approx(1 / 25.0), 4.0)
+    assert wait_for(lambda: up(core) and fc2.intervals[30] == pytest.approx(1 / 40.0), 4.0)
     assert core.status()['acquisitions'] == 2 and core.status()['link_losses'] == 1
     assert wait_for(lambda: fc2.received.get('COMMAND_LONG', 0) >= 5, 3.0)   # all five
     assert wait_for(lambda: set(core.status()['intervals'].values()) == {'ACCEPTED'}, 2.0)
@@ -217,12 +217,12 @@ def test_reacquires_a_restarted_fc_and_re_requests_intervals(rig):
 def test_a_quick_reboot_is_seen_and_intervals_re_requested(rig):
     core = rig.core(heartbeat_timeout=3.0)
     fc = rig.fc()
-    assert wait_for(lambda: up(core) and fc.intervals[30] == pytest.approx(1 / 25.0))
+    assert wait_for(lambda: up(core) and fc.intervals[30] == pytest.approx(1 / 40.0))
     time.sleep(1.2)                       # time_boot_ms well above 1 s before the reboot
     fc.reboot(downtime=0.3)
     assert wait_for(lambda: fc.reboots == 1, 2.0)
     assert wait_for(lambda: core.status()['counters']['reboots'] == 1, 3.0)
-    assert wait_for(lambda: fc.intervals[30] == pytest.approx(1 / 25.0), 2.0)
+    assert wait_for(lambda: fc.intervals[30] == pytest.approx(1 / 40.0), 2.0)
     assert up(core)
 
 
@@ -307,13 +307,18 @@ def test_foreign_system_telemetry_is_ignored(rig):
     assert all(abs(o.position[0] - 1.0) < 1e-3 and abs(o.yaw) < 1e-3 for o in rig.odoms)
 
 
-def test_interval_above_the_fc_limit_is_denied_and_reported(rig):
-    core = rig.core(telemetry_rate_hz=25.0, imu_rate_hz=10.0)
-    fc = rig.fc(max_message_rate=20.0)
-    assert wait_for(lambda: core.status()['intervals'].get('interval ATTITUDE') == 'DENIED')
+@pytest.mark.parametrize('fc_max, result, interval', [
+    (40.0, 'ACCEPTED at 40 Hz (asked 80)', 1 / 40.0),     # ArduPilot Rover at 50 Hz
+    (15.0, 'ACCEPTED at 10 Hz (asked 80)', 1 / 10.0),     # 80 -> 40 -> 20 -> 10
+    (5.0, 'DENIED', 1 / 4.0)])                            # nothing accepted: old rate kept
+def test_denied_interval_falls_back_and_is_reported(rig, fc_max, result, interval):
+    core = rig.core(telemetry_rate_hz=80.0, imu_rate_hz=5.0)
+    fc = rig.fc(max_message_rate=fc_max)
+    assert wait_for(lambda: core.status()['intervals'].get('interval ATTITUDE') == result,
+                    4.0), core.status()['intervals']
     assert wait_for(lambda: core.status()['intervals'].get('interval SCALED_IMU') ==
                     'ACCEPTED')
-    assert fc.intervals[30] == pytest.approx(1 / 4.0)     # kept its old rate
+    assert fc.intervals[30] == pytest.approx(interval)
     level, text, _ = link_status(core.status())
     assert level == WARN and 'ATTITUDE' in text
 
@@ -409,3 +414,24 @@ def _manual(fc, z, y):
     msg._header = mavutil.mavlink.MAVLink_header(msg.get_msgId(), srcSystem=255,
                                                  srcComponent=191)
     return msg
+
+
+def test_fc_holds_the_plant_until_it_is_driven():
+    from cdr_sim.disturbances import ConstantDisturbance, DisturbanceProfile
+    spin = DisturbanceProfile(ConstantDisturbance(0.0), ConstantDisturbance(0.0),
+                              ConstantDisturbance(5.0))          # 5 rad/s^2 on yaw
+    fc = FakeFlightController(connection='udpout:127.0.0.1:9', armed=True,
+                              plant=dynamics.Plant(disturbance=spin))
+    fc._last_step = 0.0
+    for i in range(1, 26):                 # half a second of neutral input
+        fc.step(0.02 * i)
+    assert fc.plant.time == 0.0 and fc.plant.odometry()[5] == 0.0 and not fc.driven
+    fc.handle(_manual(fc, 100, 0), 0.5)
+    fc.step(0.52)
+    assert fc.driven and fc.plant.time == pytest.approx(0.02)
+    free = FakeFlightController(connection='udpout:127.0.0.1:9', armed=True,
+                                plant=dynamics.Plant(disturbance=spin),
+                                hold_until_driven=False)
+    free._last_step = 0.0
+    free.step(0.2)
+    assert free.plant.odometry()[5] == pytest.approx(1.0, rel=1e-6)   # 5 rad/s^2 x 0.2 s

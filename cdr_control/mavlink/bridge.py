@@ -59,6 +59,9 @@ TELEMETRY_FAST = (('ATTITUDE', 30), ('LOCAL_POSITION_NED', 32))
 TELEMETRY_SLOW = (('GLOBAL_POSITION_INT', 33), ('SYS_STATUS', 1))
 IMU_MESSAGES = {'ardupilot': ('SCALED_IMU', 26), 'px4': ('HIGHRES_IMU', 105)}
 AUTOPILOT_IDS = {3: 'ardupilot', 12: 'px4'}
+#: Lower rates tried, in order, when the autopilot DENIES a message interval (ArduPilot Rover
+#: at its default 50 Hz loop denies more than 40 Hz).
+FALLBACK_RATES = (40.0, 20.0, 10.0)
 
 
 @dataclass(frozen=True)
@@ -121,8 +124,8 @@ class BridgeConfig:
     command_timeout: float = 0.25
     send_on_update: bool = True
     signing_key_file: str = ''
-    telemetry_rate_hz: float = 25.0
-    imu_rate_hz: float = 25.0
+    telemetry_rate_hz: float = 40.0
+    imu_rate_hz: float = 10.0
     status_rate_hz: float = 2.0
     position_source: str = 'auto'
     position_timeout: float = 1.0
@@ -621,9 +624,7 @@ class BridgeCore:
         elif kind == 'COMMAND_ACK':
             target = getattr(msg, 'target_system', 0)
             if target in (0, self.config.source_system):
-                item = self.tracker.on_ack(msg.command, msg.result)
-                if item is not None and item.command == MAV_CMD_SET_MESSAGE_INTERVAL:
-                    self.interval_results[item.label] = self.tracker.results[item.label]
+                self.tracker.on_ack(msg.command, msg.result)
         elif kind == 'STATUSTEXT':
             if msg.severity <= 4:   # WARNING or worse
                 text = msg.text if isinstance(msg.text, str) else msg.text.decode(
@@ -654,11 +655,26 @@ class BridgeCore:
         wanted.append((imu_name, imu_id, cfg.imu_rate_hz))
         wanted += [(name, mid, cfg.status_rate_hz) for name, mid in TELEMETRY_SLOW]
         for name, mid, rate in wanted:
-            if rate <= 0.0:
-                continue
-            label = f'interval {name}'
-            self.interval_results[label] = 'PENDING'
-            self.tracker.submit(MAV_CMD_SET_MESSAGE_INTERVAL, (mid, 1e6 / rate), None, label)
+            if rate > 0.0:
+                self._request_interval(f'interval {name}', mid, rate, rate)
+
+    def _request_interval(self, label: str, mid: int, rate: float, asked: float) -> None:
+        """Request one message interval; on DENIED retry at the next lower fallback rate."""
+        self.interval_results[label] = 'PENDING'
+
+        def done(result: str, code: int) -> None:
+            if result == 'DENIED':
+                lower = [r for r in FALLBACK_RATES if r < rate]
+                if lower:
+                    self._request_interval(label, mid, lower[0], asked)
+                    return
+            if result == 'SUPERSEDED':
+                return
+            if result == 'ACCEPTED' and rate != asked:
+                result = f'ACCEPTED at {rate:g} Hz (asked {asked:g})'
+            self.interval_results[label] = result
+
+        self.tracker.submit(MAV_CMD_SET_MESSAGE_INTERVAL, (mid, 1e6 / rate), done, label)
 
     def _autopilot_kind(self) -> str:
         if self.monitor.up or self.monitor.vehicle.autopilot:
@@ -701,9 +717,6 @@ class BridgeCore:
                                                item.command, confirmation, *item.params)
             elif self.tracker.queue:
                 self.tracker.fail_all(RESULT_LINK_DOWN)
-            for label, result in self.tracker.results.items():
-                if label in self.interval_results:
-                    self.interval_results[label] = result
             self.rates.update(now)
         except _PeerClosed:
             self._close('the peer closed the TCP connection')

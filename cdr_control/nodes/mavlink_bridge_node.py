@@ -91,12 +91,13 @@ SPECS = (
     P('pwm_max', 1900, 'PWM at +1', low=800, high=2200, unit='us'),
     P('signing_key_file', '', 'MAVLink 2 signing key file (32 raw bytes or 64 hex digits); '
       "'' = no signing. The key is never logged"),
-    P('telemetry_rate_hz', 25.0, 'Requested rate of ATTITUDE and LOCAL_POSITION_NED '
-      '(0 = leave as is; ArduPilot denies > 40)', low=0.0, high=40.0, unit='Hz'),
-    P('imu_rate_hz', 25.0, 'Requested rate of SCALED_IMU / HIGHRES_IMU (0 = leave as is)',
-      low=0.0, high=40.0, unit='Hz'),
+    P('telemetry_rate_hz', 40.0, 'Requested rate of ATTITUDE and LOCAL_POSITION_NED: the '
+      'odom rate (0 = leave as is). ArduPilot Rover at its 50 Hz loop denies > 40: the '
+      'bridge then falls back to 40, 20, 10 Hz', low=0.0, high=200.0, unit='Hz'),
+    P('imu_rate_hz', 10.0, 'Requested rate of SCALED_IMU / HIGHRES_IMU (0 = leave as is)',
+      low=0.0, high=200.0, unit='Hz'),
     P('status_rate_hz', 2.0, 'Requested rate of GLOBAL_POSITION_INT and SYS_STATUS',
-      low=0.0, high=40.0, unit='Hz'),
+      low=0.0, high=50.0, unit='Hz'),
     common.choice('position_source', 'auto', "'auto' (LOCAL_POSITION_NED, else "
                   "GLOBAL_POSITION_INT), 'local' or 'global'", POSITION_SOURCES),
     P('position_timeout', 1.0, 'A position older than this is not used for odom',
@@ -388,10 +389,10 @@ def link_status(s: Dict[str, Any]):
     if s['link'] != 'up':
         return common.ERROR, f'link down: {s["link_reason"]}', values
     warnings = []
-    denied = [k.split(' ', 1)[1] for k, v in s['intervals'].items()
+    denied = [f'{k.split(" ", 1)[1]} {v}' for k, v in s['intervals'].items()
               if v not in ('ACCEPTED', 'PENDING')]
     if denied:
-        warnings.append('message interval not accepted: ' + ', '.join(sorted(denied)))
+        warnings.append('message interval not as requested: ' + ', '.join(sorted(denied)))
     if not s['signing']:
         warnings.append('signing off')
     text = (f'connected to system {s["target_system"]} ({s["autopilot"]}), {s["mode"]}, '
