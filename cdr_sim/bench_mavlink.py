@@ -108,7 +108,7 @@ def bench_core(duration: float, rate: float, send_on_update: bool) -> Dict[str, 
     """Measure the BridgeCore alone (no ROS)."""
     port = _free_port()
     core = BridgeCore(BridgeConfig(connection=f'udpin:127.0.0.1:{port}',
-                                   send_on_update=send_on_update, telemetry_rate_hz=25.0))
+                                   send_on_update=send_on_update))
     core.start()
     fc = FakeFlightController(connection=f'udpout:127.0.0.1:{port}', armed=True)
     fc.start()
@@ -236,8 +236,8 @@ def bench_idle_cpu(seconds: float = 3.0) -> float:
             proc.wait(10)
         except subprocess.TimeoutExpired:
             proc.kill()
-    print(f'node idle (link up, 25 Hz telemetry in, 50 Hz neutral out): CPU {cpu:.1f} % of '
-          'one core', flush=True)
+    print(f'node idle (link up, default telemetry in: 40 Hz odom, 50 Hz neutral out): CPU '
+          f'{cpu:.1f} % of one core', flush=True)
     return cpu
 
 

@@ -38,7 +38,6 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 import rclpy
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.task import Future
 from sensor_msgs.msg import Imu
@@ -424,19 +423,9 @@ def command_status(s: Dict[str, Any]):
     return common.OK, text, values
 
 
-def _make_node() -> MavlinkBridgeNode:
-    """Build the node; a shutdown (SIGINT / SIGTERM) while it is being built is a clean stop."""
-    try:
-        return MavlinkBridgeNode()
-    except Exception:
-        if not rclpy.ok():
-            raise ExternalShutdownException() from None
-        raise
-
-
 def main(args=None) -> None:
-    """Run the node until SIGINT or SIGTERM (exit 0)."""
-    sys.exit(run_node(_make_node, args=args))
+    """Run the node until SIGINT or SIGTERM (exit 0, also during construction)."""
+    sys.exit(run_node(MavlinkBridgeNode, args=args))
 
 
 if __name__ == '__main__':
