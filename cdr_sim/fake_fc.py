@@ -189,6 +189,16 @@ class FakeFlightController:
             raise ValueError("rc_mode must be 'steer_throttle' or 'passthrough'")
         if pilot_steer_type not in (0, 3):
             raise ValueError('pilot_steer_type must be 0 or 3')
+        _check_number('loop rate', loop_rate, low=0.0, low_open=True)
+        if override_timeout is not None:
+            _check_number('override timeout', override_timeout, low=0.0, low_open=True)
+        _check_number('prearm delay', prearm_delay, low=0.0)
+        _check_number('boot delay', boot_delay, low=0.0)
+        _check_number('max message rate', max_message_rate, low=0.0, low_open=True)
+        _check_number('slew rate', slew_rate, low=0.0)
+        _check_number('plant dt', plant_dt, low=0.0, low_open=True)
+        for name, value in zip(('home latitude', 'home longitude', 'home altitude'), home):
+            _check_number(name, value)
         self.connection = connection
         self.system = int(system)
         self.component = int(component)
@@ -663,6 +673,18 @@ def build_plant(scenario: str = '', start=(0.0, 0.0, 0.0), domain: str = 'ground
                                  0.0, 0.0, 0.0), domain=domain)
 
 
+def _check_number(name: str, value, low: Optional[float] = None,
+                  low_open: bool = False) -> None:
+    """Raise a one-line ValueError unless ``value`` is a finite number above ``low``."""
+    ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if ok and low is not None:
+        ok = value > low if low_open else value >= low
+    if not ok:
+        rule = 'a finite number' if low is None else \
+            f'a finite number {">" if low_open else ">="} {low:g}'
+        raise ValueError(f'{name} must be {rule} (got {value!r})')
+
+
 def parse_args(argv=None) -> argparse.Namespace:
     """Parse the command line of ``fake_flight_controller``."""
     p = argparse.ArgumentParser(
@@ -725,6 +747,14 @@ def main(argv=None) -> None:
     connection = args.connection or (f'udpout:127.0.0.1:{args.port}' if args.port
                                      else 'udpout:127.0.0.1:14550')
     try:
+        _check_number('--duration', args.duration if args.duration != math.inf else 1.0,
+                      low=0.0, low_open=True)
+        _check_number('--reboot-downtime', args.reboot_downtime, low=0.0)
+        if args.reboot_at is not None:
+            _check_number('--reboot-at', args.reboot_at, low=0.0)
+        _check_number('--status-period', args.status_period, low=0.0)
+        for name in ('x', 'y', 'yaw'):
+            _check_number(f'--{name}', getattr(args, name))
         key = load_key(args.key_file) if args.key_file else None
         home = tuple(float(v) for v in args.home.split(','))
         if len(home) != 3:
