@@ -318,6 +318,38 @@ def test_refusals_and_missing_nodes_are_reported(context, files, tmp_path):
         graph.close()
 
 
+def test_a_late_or_restarted_target_gets_the_current_parameters(context, files):
+    nodes = targets(context)[:2]          # the yaw-rate controller comes up late
+    graph = Graph(context, nodes,
+                  manager(context, files, wait_for_service=0.3, sources=['operator'],
+                          water_polygons=['']))
+    try:
+        assert graph.spin_until(lambda: graph.manager.applied_mode == 'water',
+                                each=lambda: graph.request.publish(String(data='water')))
+        assert graph.manager.apply_report['yaw_rate_controller']['status'] == 'unavailable'
+        late = Target('yaw_rate_controller', context, {'yaw_rate_bound': 2.5})
+        graph.executor.add_node(late)
+        graph.nodes.append(late)
+        assert graph.spin_until(lambda: late.get_parameter('yaw_rate_bound').value == 1.5,
+                                timeout=6.0)
+        assert graph.spin_until(
+            lambda: graph.manager.apply_report['yaw_rate_controller']['status'] == 'accepted')
+        # The speed controller starts again (a new instance, launched with ground values).
+        old = nodes[1]
+        graph.executor.remove_node(old)
+        graph.nodes.remove(old)
+        old.destroy_node()
+        new = Target('speed_controller', context, {'desired_speed': 2.0, 'speed_bound': 2.5},
+                     bound_name='speed_bound')
+        graph.executor.add_node(new)
+        graph.nodes.append(new)
+        assert graph.spin_until(lambda: new.get_parameter('speed_bound').value == 1.5,
+                                timeout=6.0)
+        assert new.get_parameter('desired_speed').value == 1.0
+    finally:
+        graph.close()
+
+
 def test_dynamics_source_reads_eta_hat_from_diagnostics(context, files):
     nodes = targets(context)
     graph = Graph(context, nodes,

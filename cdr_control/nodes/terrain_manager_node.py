@@ -17,7 +17,10 @@ does not matter; with ``atomic`` false the plain ``set_parameters`` service is u
 values a node refused are sent again while that makes progress. Calls are asynchronous with
 a timeout in wall time (``service_timeout``; a node whose service does not appear within
 ``wait_for_service`` counts as unavailable); the executor never blocks. Which node accepted
-what goes to the log and to ``/diagnostics``.
+what goes to the log and to ``/diagnostics``. Once a second the graph is checked for the
+targets' ``/parameter_events`` publishers: a target that appears late (after
+``wait_for_service``) or starts again (a new process has lost the domain values) gets the
+current mode's parameters.
 
 The plant is never a target: in simulation its domain is the truth (its own terrain map),
 not a choice of this node.
@@ -197,7 +200,7 @@ class TerrainManagerNode(Node):
         # A target that starts again (a new process) has lost the domain parameters: the
         # graph is checked once a second for a new instance of each target (a new endpoint of
         # its /parameter_events publisher) and the mode's parameters are set on it again.
-        self._instances: Dict[str, set] = {}
+        self._instances: Dict[str, set] = {t: set() for t in values['target_nodes']}
         self._graph_timer = self.create_timer(
             1.0, self._check_restarts, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.diagnostics = common.DiagnosticsPublisher(self, self._status)
@@ -263,8 +266,9 @@ class TerrainManagerNode(Node):
             self.warner.warn('request', f'dropped terrain/request {msg.data!r}: must be one '
                              'of ' + ', '.join(terrain.REQUESTS))
             return
+        if request != self.estimator.request:
+            self.get_logger().info(f'operator request: {request}')
         self._request = request
-        self.get_logger().info(f'operator request: {request}')
         self._on_timer()
 
     def _on_diagnostics(self, msg: DiagnosticArray) -> None:
@@ -364,9 +368,22 @@ class TerrainManagerNode(Node):
             gids = seen.get(self._full_name(target), set())
             known = self._instances.get(target)
             self._instances[target] = (known or set()) | gids
-            if known is not None and gids - known:
+            if known is None or not gids - known:
+                continue                    # a new target's first look, or nothing new
+            if known:
                 self.get_logger().warning(f'{target} started again: setting the {self.mode} '
                                           'parameters on it')
+                self._reapply(target)
+                continue
+            # Its first appearance: set the mode's parameters unless that is done or under way
+            # (a node that came up after wait_for_service, or after the last switch).
+            report = self.apply_report.get(target)
+            if report is None and not self.params['apply_on_start']:
+                continue                    # nothing was ever set on it: leave it alone
+            if report is None or report['mode'] != self.mode or \
+                    report['status'] not in ('accepted', 'pending'):
+                self.get_logger().info(f'{target} appeared: setting the {self.mode} '
+                                       'parameters on it')
                 self._reapply(target)
 
     def _reapply(self, target: str) -> None:
