@@ -270,6 +270,7 @@ CASES = [
       'water polygon needs at least 3 points, got 0'),
 ]
 
+
 def _fill(text, tmp):
     return text.replace('{tmp}', str(tmp))
 
