@@ -529,7 +529,10 @@ class MissionRun:
         if topic == 'odom':
             if self._replay is not None:
                 p = msg.pose.pose.position
-                st = self._replay.update(p.x, p.y)
+                try:
+                    st = self._replay.update(p.x, p.y)
+                except ValueError:   # a non-finite pose: the guidance drops it too
+                    return
                 self.state['y_e'] = st.cross_track_error
                 if not self._guidance_progress:
                     self.state['waypoint'] = min(st.segment_index + 1, len(self.cfg.waypoints) - 1)
@@ -1278,6 +1281,9 @@ def build_config(args):
     for path in args.params or []:
         if not os.path.isfile(path):
             raise RunError(f'--params {path}: no such file', EXIT_USAGE)
+    if args.out and os.path.isfile(os.path.join(args.out, 'run.json')):
+        raise RunError(f'--out {args.out} already holds a run (run.json); give a new folder',
+                       EXIT_USAGE)
     mission = load_mission(args.scenario)
     launcher = Launcher(args.exe_dir)
     return RunConfig(mission, args, launcher)

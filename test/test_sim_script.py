@@ -450,3 +450,14 @@ def test_sim_script_stops_every_process_on_ctrl_c_or_a_dead_node(tmp_path, how):
         assert info['nodes']['guidance']['exit'] == -signal.SIGKILL
     assert json.loads((out / 'summary.json').read_text())['mission_completed'] is False
     assert not run_mission.domain_in_use(DOMAIN)
+
+
+def test_out_folder_of_an_earlier_run_is_refused(tmp_path):
+    old = tmp_path / 'old'
+    old.mkdir()
+    (old / 'run.json').write_text('{}')
+    proc = subprocess.run([SIM, '--out', str(old)], cwd=ROOT, env=_script_env(tmp_path),
+                          capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 2
+    assert 'already holds a run' in proc.stderr
+    assert sorted(p.name for p in old.iterdir()) == ['run.json']
