@@ -302,9 +302,13 @@ class TerrainConfig:
     shore_margin : float
         Metres past the shore line before the geofence flips (>= 0).
     water_threshold : float
-        The dynamics source says water once eta_hat <= this (m/s^2).
+        The dynamics source says water once eta_hat <= this (m/s^2). The default -1.0
+        separates the paper's -0.5 (ground) from both its -3 (water, drag lumped in) and
+        what the surge controller estimates on the 3-DOF plant's water, where the drag is
+        modelled (about -0.9 to -1.8 m/s^2 in the ``cross_domain`` mission).
     ground_threshold : float
-        The dynamics source says ground once eta_hat >= this; must be > water_threshold.
+        The dynamics source says ground once eta_hat >= this; must be > water_threshold
+        (default -0.75).
     min_speed : float
         Below this surge speed (m/s) the dynamics source has no opinion (>= 0).
 
@@ -314,8 +318,8 @@ class TerrainConfig:
     combination: str = 'priority'
     dwell_time: float = 1.0
     shore_margin: float = 0.5
-    water_threshold: float = -2.0
-    ground_threshold: float = -1.25
+    water_threshold: float = -1.0
+    ground_threshold: float = -0.75
     min_speed: float = 0.3
 
     def validate(self) -> None:

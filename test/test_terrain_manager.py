@@ -80,7 +80,7 @@ BAD_START_VALUES = [
     # rclpy types an empty list as a byte array, so the type check answers first.
     ('sources', Parameter('sources', Parameter.Type.STRING_ARRAY, []),
      r'at least one|expecting type .STRING_ARRAY'),
-    ('water_threshold', -1.0, r'hysteresis band'),
+    ('water_threshold', -0.5, r'hysteresis band'),
     ('water_polygons', ['[[0, 0], [2, 2], [2, 0], [0, 2]]'], r'self-intersecting'),
     ('water_polygons', ['[[0, 0], [1, 0]]'], r'at least 3 vertices'),
     ('water_polygons', ['[[0, 0], [1, 0'], r'cannot parse'),

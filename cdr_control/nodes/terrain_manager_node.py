@@ -65,9 +65,9 @@ def parameter_specs() -> List[common.ParamSpec]:
         common.ParamSpec('water_polygons', [''],
                          'Geofence: water polygons in the odom frame, each a string '
                          '"[[x, y], [x, y], [x, y], ...]"; empty strings are ignored'),
-        common.ParamSpec('water_threshold', -2.0,
+        common.ParamSpec('water_threshold', -1.0,
                          'Dynamics source: water once eta_hat <= this', unit='m/s^2'),
-        common.ParamSpec('ground_threshold', -1.25,
+        common.ParamSpec('ground_threshold', -0.75,
                          'Dynamics source: ground once eta_hat >= this (> water_threshold)',
                          unit='m/s^2'),
         common.non_negative('min_speed', 0.3,
