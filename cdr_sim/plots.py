@@ -347,7 +347,7 @@ def montecarlo_figure(study: Mapping, out_dir: str) -> Optional[str]:
     for ax, (key, label) in zip(axes, panels):
         data = [[v for v in (r.get(key) for r in runs[law]) if v is not None and
                  math.isfinite(v)] for law in laws]
-        ax.boxplot(data, labels=laws, showfliers=True)
+        ax.boxplot(data, tick_labels=laws, showfliers=True)
         ax.set_ylabel(label)
         ax.grid(True, alpha=0.3)
         if key == 'max_yaw_rate_ratio':

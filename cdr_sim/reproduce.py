@@ -903,7 +903,7 @@ def reproduce(out_dir: str = os.path.join('runs', 'reproduce'), plots: bool = Tr
               monte_carlo: int = 0, jobs: Optional[int] = None,
               case_durations: Optional[Mapping[str, float]] = None,
               control_duration_scale: float = 1.0, mc_duration: Optional[float] = None,
-              verbose: bool = True) -> dict:
+              mc_study: Optional[str] = None, verbose: bool = True) -> dict:
     """
     Run the reproduction and write results.json, results.md and the figures into out_dir.
 
@@ -923,6 +923,8 @@ def reproduce(out_dir: str = os.path.join('runs', 'reproduce'), plots: bool = Tr
         Time scale of the control scenarios (tests).
     mc_duration : float, optional
         Mission duration of the Monte Carlo runs (default: the study's).
+    mc_study : str, optional
+        A montecarlo.json of an earlier study to report instead of running one.
     verbose : bool
         Print progress and the summary.
 
@@ -944,11 +946,17 @@ def reproduce(out_dir: str = os.path.join('runs', 'reproduce'), plots: bool = Tr
         from cdr_sim import plots as P
         figures = P.paper_figures(run['logs'], run['scenarios'], out_dir)
     mc_section = ''
-    if monte_carlo:
+    if monte_carlo or mc_study:
         from cdr_sim import montecarlo
-        kwargs = {} if mc_duration is None else {'duration': mc_duration}
-        mc = montecarlo.run_study(monte_carlo, jobs=jobs, verbose=verbose, **kwargs)
-        montecarlo.write_json(os.path.join(out_dir, 'montecarlo.json'), mc)
+        if mc_study:
+            with open(mc_study, encoding='utf-8') as f:
+                mc = json.load(f)
+        else:
+            kwargs = {} if mc_duration is None else {'duration': mc_duration}
+            mc = montecarlo.run_study(monte_carlo, jobs=jobs, verbose=verbose, **kwargs)
+        path = os.path.join(out_dir, 'montecarlo.json')
+        if not mc_study or os.path.abspath(mc_study) != os.path.abspath(path):
+            montecarlo.write_json(path, mc)
         mc_section = montecarlo.markdown(mc)
         if plots:
             from cdr_sim import plots as P
@@ -986,6 +994,9 @@ def main(argv=None) -> int:
                         help='worker processes for the Monte Carlo study (default: all cores)')
     parser.add_argument('--mc-duration', type=float, default=None, metavar='S',
                         help='mission duration of each Monte Carlo run [s]')
+    parser.add_argument('--monte-carlo-from', default=None, metavar='FILE',
+                        help='report the Monte Carlo study saved in FILE (a montecarlo.json) '
+                             'instead of running one')
     parser.add_argument('--no-plots', action='store_true', help='skip the PNG figures')
     parser.add_argument('--quiet', action='store_true', help='print only errors')
     args = parser.parse_args(argv)
@@ -995,7 +1006,8 @@ def main(argv=None) -> int:
         parser.error('--jobs must be >= 1')
     try:
         reproduce(args.out, plots=not args.no_plots, monte_carlo=args.monte_carlo,
-                  jobs=args.jobs, mc_duration=args.mc_duration, verbose=not args.quiet)
+                  jobs=args.jobs, mc_duration=args.mc_duration,
+                  mc_study=args.monte_carlo_from, verbose=not args.quiet)
     except KeyboardInterrupt:
         print('cdr_sim.reproduce: interrupted', file=sys.stderr)
         return 130

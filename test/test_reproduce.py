@@ -12,7 +12,7 @@ import os
 import subprocess
 import sys
 
-from cdr_sim import bench, montecarlo
+from cdr_sim import bench, montecarlo, plots
 from cdr_sim import reproduce as R
 import pytest
 
@@ -128,7 +128,7 @@ def test_markdown_and_figures_are_written(reproduction):
         assert f']({name})' in md
 
 
-def test_monte_carlo_study_is_reproducible_and_summarised():
+def test_monte_carlo_study_is_reproducible_and_summarised(tmp_path):
     a = montecarlo.run_study(3, jobs=1, duration=8.0)
     b = montecarlo.run_study(3, jobs=2, duration=8.0)
 
@@ -147,6 +147,18 @@ def test_monte_carlo_study_is_reproducible_and_summarised():
     assert a['settings']['total_runs'] == 12
     md = montecarlo.markdown(a)
     assert '| FLOS |' in md and 'not met' in md
+    name = plots.montecarlo_figure(a, str(tmp_path))
+    with open(tmp_path / name, 'rb') as f:
+        assert f.read(8) == b'\x89PNG\r\n\x1a\n'
+    # a saved study can be reported again without running it
+    montecarlo.write_json(str(tmp_path / 'mc.json'), a)
+    out = tmp_path / 'again'
+    again = R.reproduce(str(out), plots=False, mc_study=str(tmp_path / 'mc.json'),
+                        case_durations={'case1': 2.0, 'case2': 2.0},
+                        control_duration_scale=0.05, verbose=False)
+    assert again['settings']['monte_carlo']['runs_per_law'] == 3
+    with open(out / 'results.md', encoding='utf-8') as f:
+        assert '## Monte Carlo (beyond the paper)' in f.read()
     # missions differ per index, and depend on the seed
     m0, m1 = montecarlo.random_mission(0), montecarlo.random_mission(1)
     assert m0.waypoints != m1.waypoints
