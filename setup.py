@@ -36,12 +36,12 @@ setup(
     extras_require={'test': ['pytest']},
     entry_points={
         'console_scripts': [
-            'guidance = cdr_control.nodes.guidance_node:main',
-            'speed_controller = cdr_control.nodes.speed_controller_node:main',
-            'yaw_rate_controller = cdr_control.nodes.yaw_rate_controller_node:main',
-            'terrain_manager = cdr_control.nodes.terrain_manager_node:main',
-            'plant = cdr_sim.plant_node:main',
-            'mavlink_bridge = cdr_control.nodes.mavlink_bridge_node:main',
+            'guidance = cdr_control.nodes.entry:guidance',
+            'speed_controller = cdr_control.nodes.entry:speed_controller',
+            'yaw_rate_controller = cdr_control.nodes.entry:yaw_rate_controller',
+            'terrain_manager = cdr_control.nodes.entry:terrain_manager',
+            'plant = cdr_control.nodes.entry:plant',
+            'mavlink_bridge = cdr_control.nodes.entry:mavlink_bridge',
             'fake_flight_controller = cdr_sim.fake_fc:main',
         ],
     },

@@ -4,6 +4,7 @@
 import os
 import signal
 import subprocess
+import time
 
 from conftest import executable, wait_for_nodes
 import pytest
@@ -34,3 +35,27 @@ def test_executable_starts_and_stops_cleanly(name, sig, ros_domain):
             proc.communicate()
     assert proc.returncode == 0, f'{name} exit {proc.returncode}\n{err}'
     assert 'Traceback' not in err and 'Traceback' not in out, err
+
+
+@pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize('name', ['guidance', 'plant'])
+def test_signal_during_start_up_is_a_clean_stop(name, sig, ros_domain, monkeypatch):
+    """A signal while the node is still importing / constructing gives exit 0, no traceback."""
+    exe = executable(name)
+    params = os.path.join(ROOT, 'config', 'ground.yaml')
+    monkeypatch.setenv('CDR_ANNOUNCE_START', '1')
+    for delay in (0.0, 0.2, 0.5):
+        proc = subprocess.Popen([exe, '--ros-args', '--params-file', params],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            first = proc.stderr.readline()
+            assert 'entry point started' in first, first
+            time.sleep(delay)
+            proc.send_signal(sig)
+            out, err = proc.communicate(timeout=20)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.communicate()
+        assert proc.returncode == 0, f'{name} after {delay} s: exit {proc.returncode}\n{err}'
+        assert 'Traceback' not in err and 'Traceback' not in out, err
