@@ -41,3 +41,7 @@ plant:
     drive:           # cdr_control.mixing.DriveLimits
       motor_torque: 1.0
       efficiency: 1.0
+mavlink_bridge:
+  ros__parameters:
+    max_thrust: 25.0        # F_u mapped to full throttle [N] (the ground drive limit)
+    max_torque: 12.5        # T_r mapped to full steering [N m] (the ground drive limit)

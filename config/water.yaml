@@ -41,3 +41,7 @@ plant:
     drive:           # cdr_control.mixing.DriveLimits
       motor_torque: 1.0
       efficiency: 0.6
+mavlink_bridge:
+  ros__parameters:
+    max_thrust: 15.0        # F_u mapped to full throttle [N] (the water drive limit)
+    max_torque: 7.5        # T_r mapped to full steering [N m] (the water drive limit)
