@@ -397,7 +397,8 @@ def markdown(study: Mapping) -> str:
         'disturbance levels and waypoint sets (`cdr_sim.montecarlo`).', '',
         f'Timing: {s["total_runs"]} closed-loop runs took {s["wall_time"]:.1f} s wall with '
         f'{s["jobs"]} worker processes on {s["machine"]}'
-        + (f' (load average {load[0]:.1f} while other work shared the cores)' if load else '')
+        + (f' (load average {load[0]:.1f} / {load[1]:.1f} / {load[2]:.1f} over 1 / 5 / 15 min '
+           'at the end: other work shared the cores)' if load else '')
         + f'; {1e3 * s["cpu_per_run"]:.1f} ms of CPU per run, {s["cpu_time"]:.1f} s of CPU in '
         f'all, {s["projected_wall_time"]:.1f} s on free cores. Target "{s["target"]}": '
         f'{met} as measured (wall time).', '',
