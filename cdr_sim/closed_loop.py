@@ -352,9 +352,12 @@ def run_mission(scenario: MissionScenario, guidance: str = 'flos', speed_law: st
                 pipe.set_domain(domain)
         thrust, torque = pipe_step(x, y, psi, u, v, r, ctrl)
         g = pipe.output
-        for _ in range(n_sub):
+        if n_sub == 1:
             plant_step(thrust, torque, dt)
-        if i % log_every == 0:
+        else:
+            for _ in range(n_sub):
+                plant_step(thrust, torque, dt)
+        if log_every == 1 or i % log_every == 0:
             s = plant.state
             append((i * ctrl, x, y, psi, u, v, r, g.desired_yaw, g.desired_yaw_rate,
                     g.desired_speed, g.cross_track_error, g.along_track_error, g.path_angle,

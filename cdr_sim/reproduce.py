@@ -980,6 +980,62 @@ def reproduce(out_dir: str = os.path.join('runs', 'reproduce'), plots: bool = Tr
     return results
 
 
+#: The figures copied to docs/results by ``publish`` (representative: drift rejection, the
+#: yaw-rate bound, the Monte Carlo spread).
+PUBLISHED_FIGURES = ('fig08_case1_ye.png', 'fig16_yaw_ground_rate.png', 'montecarlo.png')
+
+
+def publish(out_dir: str, docs_dir: str, figures=PUBLISHED_FIGURES) -> list:
+    """
+    Copy results.md, results.json and a few figures of a reproduction into ``docs_dir``.
+
+    Image links in results.md to figures that are not copied become a plain note, so the
+    copy has no broken links.
+
+    Parameters
+    ----------
+    out_dir : str
+        The reproduction's output folder.
+    docs_dir : str
+        Where to copy (created).
+    figures : sequence of str
+        File names of the figures to copy (missing ones are skipped).
+
+    Returns
+    -------
+    list of str
+        The files written.
+
+    """
+    import re
+    import shutil
+    os.makedirs(docs_dir, exist_ok=True)
+    written = []
+    copied = set()
+    for name in figures:
+        src = os.path.join(out_dir, name)
+        if os.path.isfile(src):
+            shutil.copyfile(src, os.path.join(docs_dir, name))
+            copied.add(name)
+            written.append(name)
+    shutil.copyfile(os.path.join(out_dir, 'results.json'),
+                    os.path.join(docs_dir, 'results.json'))
+    written.append('results.json')
+    with open(os.path.join(out_dir, 'results.md'), encoding='utf-8') as f:
+        text = f.read()
+
+    def link(match):
+        name = match.group(2)
+        if name in copied:
+            return match.group(0)
+        return f'(figure `{name}`: written by `scripts/reproduce.sh`)'
+    text = re.sub(r'!\[([^\]]*)\]\(([^)]+)\)', link, text)
+    with open(os.path.join(docs_dir, 'results.md'), 'w', encoding='utf-8') as f:
+        f.write(text)
+    written.append('results.md')
+    return written
+
+
 def main(argv=None) -> int:
     """Command line entry point (``python -m cdr_sim.reproduce``)."""
     parser = argparse.ArgumentParser(
@@ -998,6 +1054,9 @@ def main(argv=None) -> int:
                         help='report the Monte Carlo study saved in FILE (a montecarlo.json) '
                              'instead of running one')
     parser.add_argument('--no-plots', action='store_true', help='skip the PNG figures')
+    parser.add_argument('--publish', default=None, metavar='DIR',
+                        help='also copy results.md, results.json and a few figures to DIR '
+                             '(docs/results in the repository)')
     parser.add_argument('--quiet', action='store_true', help='print only errors')
     args = parser.parse_args(argv)
     if args.monte_carlo < 0:
@@ -1008,6 +1067,10 @@ def main(argv=None) -> int:
         reproduce(args.out, plots=not args.no_plots, monte_carlo=args.monte_carlo,
                   jobs=args.jobs, mc_duration=args.mc_duration,
                   mc_study=args.monte_carlo_from, verbose=not args.quiet)
+        if args.publish:
+            written = publish(args.out, args.publish)
+            if not args.quiet:
+                print(f'cdr_sim.reproduce: copied {", ".join(written)} to {args.publish}')
     except KeyboardInterrupt:
         print('cdr_sim.reproduce: interrupted', file=sys.stderr)
         return 130

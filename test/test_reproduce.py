@@ -128,6 +128,17 @@ def test_markdown_and_figures_are_written(reproduction):
         assert f']({name})' in md
 
 
+def test_publish_copies_without_broken_links(reproduction, tmp_path):
+    out, _ = reproduction
+    docs = tmp_path / 'docs'
+    written = R.publish(str(out), str(docs), figures=('fig08_case1_ye.png', 'nothing.png'))
+    assert written == ['fig08_case1_ye.png', 'results.json', 'results.md']
+    with open(docs / 'results.md', encoding='utf-8') as f:
+        md = f.read()
+    assert '](fig08_case1_ye.png)' in md
+    assert '](fig06_case1_paths.png)' not in md and 'fig06_case1_paths.png' in md
+
+
 def test_monte_carlo_study_is_reproducible_and_summarised(tmp_path):
     a = montecarlo.run_study(3, jobs=1, duration=8.0)
     b = montecarlo.run_study(3, jobs=2, duration=8.0)
