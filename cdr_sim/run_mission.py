@@ -47,6 +47,7 @@ from cdr_sim import run_report
 from cdr_sim.recorder import Recorder
 from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Path
+import psutil
 import rclpy
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -238,20 +239,27 @@ class ManagedProcess:
         return self.returncode
 
     def group_alive(self):
-        """Tell whether any process of the group is still there."""
+        """
+        Tell whether any process of the group is still there (zombies do not count).
+
+        A member whose parent died is reaped by init in its own time; as a zombie it has
+        already stopped, so it does not hold the stop sequence up.
+        """
+        self.poll()   # reap the leader
         try:
             os.killpg(self.pgid, 0)
         except ProcessLookupError:
             return False
         except PermissionError:
             return True
-        # A zombie leader keeps the group "alive" until it is reaped.
-        self.poll()
-        try:
-            os.killpg(self.pgid, 0)
-        except ProcessLookupError:
-            return False
-        return True
+        for proc in psutil.process_iter(['status']):
+            try:
+                if os.getpgid(proc.pid) == self.pgid and \
+                        proc.info['status'] != psutil.STATUS_ZOMBIE:
+                    return True
+            except (ProcessLookupError, PermissionError, psutil.Error):
+                continue
+        return False
 
     def signal_group(self, sig):
         """Send ``sig`` to every process of the group."""
