@@ -660,7 +660,8 @@ def write_markdown(path: str, results: Mapping, claims: list, figures: Mapping,
     for c in claims:
         out.append(f'| {c["claim"]} | {c["ours"]} | {"yes" if c["holds"] else "**no**"} |')
     out += ['', '## Case 1: straight line, lateral drift from 15 s (paper Table 2)', '',
-            _side_by_side(c1, paper['case1'], CASE1_KEYS, _CASE1_LABELS, laws1), '']
+            _side_by_side(c1, paper['case1'], CASE1_KEYS, _CASE1_LABELS, laws1), '',
+            '"-": never within the window (the paper\'s NAN); "n/a": no paper value.', '']
     for key in ('fig06', 'fig07', 'fig08'):
         if key in figures:
             out.append(f'![{key}]({figures[key]})')
