@@ -697,6 +697,7 @@ def write_markdown(path: str, results: Mapping, claims: list, figures: Mapping,
     out += ['', '## Choices the paper leaves open', '', '| item | choice |', '|---|---|']
     for item, text in CHOICES:
         out.append(f'| {item} | {text} |')
+    out += _gains_section(results['settings'])
     out += ['', '## Reading', '', reading(results, claims, extra), '']
     if mc_section:
         out += [mc_section, '']
@@ -754,6 +755,36 @@ def extra_figures(logs: Mapping, scenarios: Mapping) -> dict:
                           guidance_params={'exponent': 0.7})
         out['limit_cycle']['0.7'] = cycle(log)
     return out
+
+
+def _gains_text(gains: Mapping) -> str:
+    skip = {'law'}
+    return ', '.join(f'{k} {v:g}' if isinstance(v, float) else f'{k} {v}'
+                     for k, v in gains.items() if k not in skip)
+
+
+def _gains_section(settings: Mapping) -> list:
+    """Return the controller gains used (the paper gives none) as markdown lines."""
+    lines = ['', '## Controller gains used (the paper gives none)', '',
+             'The defaults of `cdr_control.control` (`default_gains`), the same in every '
+             'scenario. Cases 1 and 2 (and the Monte Carlo study) run the ASMIBC loops:', '']
+    mission = settings.get('mission_controllers', {})
+    for loop in ('speed', 'yaw'):
+        if loop in mission:
+            lines.append(f'- {loop} ASMIBC: {_gains_text(mission[loop])}')
+    control = settings.get('controllers', {}).get('control_scenarios', {})
+    if control:
+        lines += ['', 'Control scenarios (per loop; yaw_ground and yaw_water share the yaw '
+                  'gains):', '']
+        seen = set()
+        for name, laws in control.items():
+            loop = 'yaw' if name.startswith('yaw') else name
+            if loop in seen:
+                continue
+            seen.add(loop)
+            for law, gains in laws.items():
+                lines.append(f'- {loop} {law}: {_gains_text(gains)}')
+    return lines
 
 
 def reading(results: Mapping, claims: list, extra: Optional[Mapping] = None) -> str:
