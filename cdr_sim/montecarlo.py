@@ -253,7 +253,10 @@ def run_study(n: int, jobs: Optional[int] = None, seed: int = DEFAULT_SEED,
             i, res = _worker(task)
             results[i] = res
     else:
-        ctx = multiprocessing.get_context('fork' if sys.platform.startswith('linux')
+        # Not 'fork': a caller that already runs threads (rclpy's, a test runner's) can leave
+        # a lock held in the forked child, which then hangs for ever. forkserver forks the
+        # workers from a clean single-threaded server.
+        ctx = multiprocessing.get_context('forkserver' if sys.platform.startswith('linux')
                                           else 'spawn')
         with ctx.Pool(jobs) as pool:
             chunk = max(1, min(16, n // (4 * jobs)))
