@@ -67,9 +67,11 @@ def find_lib_dir(explicit=None):
     return None
 
 
-def node_command(name, lib_dir, params_file):
+def node_command(name, lib_dir, params_files):
     """Return the argv that starts one node."""
-    ros_args = ['--ros-args', '--params-file', params_file]
+    ros_args = ['--ros-args']
+    for path in params_files:
+        ros_args += ['--params-file', path]
     if lib_dir is None:
         code = f'import sys; from {MODULES[name]} import main; main(sys.argv)'
         return [sys.executable, '-c', code] + ros_args
@@ -158,7 +160,7 @@ def run(args):
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
-    params = args.params_file or os.path.join(ROOT, 'config', 'ground.yaml')
+    params = [os.path.join(ROOT, 'config', 'ground.yaml')] + list(args.params_file or [])
     lib_dir = None if args.from_source else find_lib_dir(args.lib_dir)
     if lib_dir is None and not args.from_source:
         print('error: installed executables not found (source install/setup.bash, pass '
@@ -240,6 +242,10 @@ def run(args):
         rclpy.try_shutdown(context=context)
     if report is not None:
         report['exit_codes'] = exits
+        for name, rc in exits.items():
+            if rc != 0:
+                with open(os.path.join(args.log_dir, name + '.log')) as f:
+                    report.setdefault('failed_logs', {})[name] = f.read()[-4000:]
     return report, code
 
 
@@ -278,6 +284,8 @@ def print_report(report, stream=sys.stdout):
             mark = '  (target < 10 %)'
         w(f'  {name:<22} {value:6.1f} %{mark}\n')
     w(f"\nexit codes on SIGINT: {report.get('exit_codes')}\n")
+    for name, text in report.get('failed_logs', {}).items():
+        w(f'--- end of the log of {name}:\n{text}\n')
     w(f"targets met: {'yes' if report['targets_met'] else 'NO'}\n")
 
 
@@ -288,7 +296,8 @@ def build_parser():
     p.add_argument('--warmup', type=float, default=3.0, help='after the mission starts [s]')
     p.add_argument('--startup-timeout', type=float, default=30.0)
     p.add_argument('--domain-id', type=int, default=int(os.environ.get('ROS_DOMAIN_ID') or 22))
-    p.add_argument('--params-file', help='default: config/ground.yaml of this tree')
+    p.add_argument('--params-file', action='append',
+                   help='extra params file after config/ground.yaml (repeatable)')
     p.add_argument('--lib-dir', help='folder of the installed executables')
     p.add_argument('--from-source', action='store_true',
                    help="run each node's main() from this source tree")

@@ -377,6 +377,9 @@ def test_malformed_messages_are_dropped_and_no_output_is_nan(context):
         pose = PoseStamped()
         pose.pose.orientation.w = 0.0                  # a zero quaternion (default is w = 1)
         h.pose_pub.publish(pose)
+        h.spin(10)
+        h.advance(0.01)
+        h.odom(x=1.0, y=0.5, yaw=0.1, u=1.0, r=0.05)
         h.path([(3.0, 3.0)])
         assert h.spin_until(lambda: g._warner.counts.get('path') == 1)
         h.path([(3.0, 3.0), (3.0, 3.0)])
@@ -396,7 +399,9 @@ def test_malformed_messages_are_dropped_and_no_output_is_nan(context):
         assert g._warner.counts['path'] == 2
         assert g._mission == 1 and g._points == [(0.0, 0.0), (20.0, 0.0)]
         assert s._sp_twist[0] == 1.5            # the NaN setpoint never replaced it
-        for m in h.setpoints:
+        ours = [m for m in h.setpoints if m.header.frame_id == 'odom']   # the guidance's
+        assert ours
+        for m in ours:
             assert math.isfinite(m.twist.linear.x) and math.isfinite(m.twist.angular.z)
         # The last commands are finite and not zero: the loop is still running.
         assert h.thrust[-1].wrench.force.x != 0.0 and h.torque[-1].wrench.torque.z != 0.0
