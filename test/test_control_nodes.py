@@ -290,6 +290,12 @@ def test_good_run_time_changes_are_applied(context):
         assert g.set_parameters([Parameter('law', value='alos')])[0].successful
         assert type(g._guidance).__name__ == 'ALOSGuidance'
         assert g._guidance.desired_speed == 2.0
+        assert g.progress()['state'] == 'stale'         # a mission, no odometry yet
+        # A new mission through the parameter, then an empty list cancels it.
+        assert g.set_parameters([Parameter('waypoints', value=[0, 0, 5, 5])])[0].successful
+        assert g.progress()['mission'] == 2 and g.progress()['n_waypoints'] == 2
+        assert g.set_parameters([Parameter('waypoints', value=[])])[0].successful
+        assert g._guidance is None and g.progress()['state'] == 'idle'
         # The controllers: a bound is followed smoothly, the limit changes in place.
         before = s.controller
         assert s.set_parameters_atomically(overrides(speed_bound=1.5,

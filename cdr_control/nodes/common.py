@@ -13,7 +13,8 @@ through :class:`ParameterTable`, which
   ``InvalidParameterValueException`` / ``InvalidParameterTypeException`` are turned into that
   same line should they fire);
 * takes an integer for a floating-point parameter at run time (``ros2 param set ... 2``; a
-  pre-set callback converts it; at start-up the one-line error asks for ``2.0``);
+  pre-set callback converts it; at start-up the one-line error asks for ``2.0``), and
+  integers or an empty list for a list of floats;
 * installs an on-set validator (no side effects: finite values, open bounds such as
   ``> 0``, choices, and the node's cross-checks such as "desired speed below its bound" on
   the candidate set of values) and a post-set hook (``add_post_set_parameters_callback``)
@@ -331,12 +332,20 @@ class ParameterTable:
     def _pre_set(self, params: List[Parameter]) -> List[Parameter]:
         # ``ros2 param set node desired_speed 2`` sends an integer: take it as 2.0 for a
         # floating-point parameter (rclpy would refuse the type). Nothing else is changed.
+        # Likewise a list of floats given as integers ([0, 0, 10, 0]) or an empty list (which
+        # arrives as a byte, bool, integer or string array).
         out = []
+        T = Parameter.Type
         for p in params:
             spec = self.specs.get(p.name)
-            if (spec is not None and isinstance(spec.default, float)
-                    and p.type_ == Parameter.Type.INTEGER):
-                p = Parameter(p.name, Parameter.Type.DOUBLE, float(p.value))
+            if spec is not None and isinstance(spec.default, float) and p.type_ == T.INTEGER:
+                p = Parameter(p.name, T.DOUBLE, float(p.value))
+            elif (spec is not None and isinstance(spec.default, list)
+                  and (not spec.default or isinstance(spec.default[0], float))):
+                if p.type_ == T.INTEGER_ARRAY or (
+                        p.type_ in (T.BYTE_ARRAY, T.BOOL_ARRAY, T.STRING_ARRAY)
+                        and len(p.value) == 0):
+                    p = Parameter(p.name, T.DOUBLE_ARRAY, [float(v) for v in p.value])
             out.append(p)
         return out
 

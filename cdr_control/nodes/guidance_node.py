@@ -17,7 +17,10 @@ subscriber gets the current state at once)
     ``guidance/progress`` (std_msgs/String, JSON): ``{"mission": n, "state":
     "idle"|"active"|"done"|"stale", "segment": k, "active_waypoint": k + 1 (0-based index of
     the waypoint being approached), "n_waypoints": N, "done": bool, "law": ...}`` and
-    ``guidance/done`` (std_msgs/Bool).
+    ``guidance/done`` (std_msgs/Bool). ``mission`` counts the missions received (a script
+    waits for its own); ``state`` is ``stale`` while a mission waits for (fresh) odometry,
+    ``idle`` without a mission (an empty ``waypoints`` parameter cancels one). A script waits
+    until ``guidance/done`` is true, or for ``"state": "done"`` of its ``mission``.
 Diagnostics (``/diagnostics``, at ``diagnostics_rate_hz``)
     y_e, beta_hat, g_hat, y_e_hat, x_e, psi_d, psi_d rate, u_d, the active segment, the
     odometry age and the count of dropped messages; ERROR while odometry is stale.
@@ -261,6 +264,14 @@ class GuidanceNode(Node):
             points = common.parse_flat_points(values['waypoints'])
             if points:
                 self._start_mission(points)
+            elif self._guidance is not None:
+                # An empty list cancels the mission: no more setpoints (the controllers then
+                # command zero once their input_timeout has passed).
+                self._guidance = None
+                self._points = []
+                self._out = None
+                self.get_logger().info(f'mission {self._mission} cancelled')
+                self._publish_progress()
         g = self._guidance
         if g is None:
             return
@@ -347,8 +358,7 @@ class GuidanceNode(Node):
         target = seg + 1
         if target >= n:
             target = 0 if self.params['at_end'] == 'loop' else n - 1
-        state = 'stale' if self._stale and self._out is not None else (
-            'done' if done else 'active')
+        state = 'stale' if self._stale else ('done' if done else 'active')
         return {'mission': self._mission, 'state': state, 'segment': seg,
                 'active_waypoint': target, 'n_waypoints': n, 'done': done,
                 'law': self.params['law']}
