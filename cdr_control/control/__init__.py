@@ -49,15 +49,16 @@ LOOPS = ('speed', 'yaw', 'second_order')
 # The keywords each law's class takes (generic names), per loop family.
 _SECOND_ORDER_KEYS = {
     'asmibc': ('k0', 'k1', 'k3', 'k_h', 'gamma', 'eta_max', 'k_soft', 'bound_rate', 'adaptive',
-               'soft_constraint'),
-    'ibc': ('k0', 'k1', 'k_soft', 'bound_rate', 'soft_constraint'),
+               'soft_constraint', 'alpha_margin', 'alpha_hold', 'period_caps', 'latency'),
+    'ibc': ('k0', 'k1', 'k_soft', 'bound_rate', 'soft_constraint', 'alpha_margin',
+            'period_caps', 'latency'),
     'smc': ('c', 'lam', 'k_s', 'phi', 'bound_rate'),
     'pid': ('k_p', 'k_i', 'k_d', 'bound_rate'),
 }
 _SPEED_KEYS = {
     'asmibc': ('k1', 'k3', 'k_h', 'gamma', 'eta_max', 'k_soft', 'bound_rate', 'adaptive',
-               'soft_constraint'),
-    'ibc': ('k1', 'k_soft', 'bound_rate', 'soft_constraint'),
+               'soft_constraint', 'period_caps', 'latency'),
+    'ibc': ('k1', 'k_soft', 'bound_rate', 'soft_constraint', 'period_caps', 'latency'),
     'smc': ('lam', 'k_s', 'phi', 'bound_rate'),
     'pid': ('k_p', 'k_i', 'k_d', 'derivative_time_constant', 'bound_rate'),
 }
@@ -74,7 +75,8 @@ _DEFAULTS = {
         'pid': {'k_p': 3.0, 'k_i': 1.0, 'k_d': 3.0},
     },
     'yaw': {
-        'asmibc': {'k0': 2.0, 'k1': 40.0, 'k3': 10.0, 'k_h': 3.0, 'gamma': 30.0},
+        'asmibc': {'k0': 2.0, 'k1': 40.0, 'k3': 10.0, 'k_h': 3.0, 'gamma': 30.0,
+                   'alpha_hold': 1.5},
         'ibc': {'k0': 2.0, 'k1': 40.0},
         'smc': {'c': 2.0, 'lam': 20.0, 'k_s': 2.0, 'phi': 0.1},
         'pid': {'k_p': 48.0, 'k_i': 64.0, 'k_d': 12.0},

@@ -51,9 +51,12 @@ Every per-step method is plain ``math`` on locals and slots (about 1 us in CPyth
 import math
 from typing import Optional
 
-from cdr_control.control.barrier import ALPHA_FRACTION, CLIP_FRACTION, TAYLOR_RELATIVE, XI_MAX
+from cdr_control.control.barrier import (ALPHA_FRACTION, ALPHA_MARGIN, CLIP_FRACTION,
+                                         TAYLOR_RELATIVE, XI_MAX)
 from cdr_control.control.base import (check_gain, check_inputs, clamp_input, ControllerBase,
-                                      dt_error, DT_MAX, SOFT_TARGET_FRACTION, YawInterface)
+                                      dt_error, DT_MAX, MARGIN_MAX, MARGIN_RATE,
+                                      SOFT_STEP_GAIN, SOFT_TARGET_FRACTION, STEP_ADAPT_GAIN,
+                                      STEP_RATE_GAIN, YawInterface)
 
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
@@ -98,14 +101,27 @@ class SecondOrderASMIBC(ControllerBase):
         True wraps z1 = x1 - y_d to [-pi, pi) (x1 an angle, the yaw loop).
     soft_constraint : bool
         Use the soft-constraint fallback beyond the bound (else only the clipped law).
+    alpha_margin : float
+        Fraction of the bound kept free between the saturation of alpha1 and the bound:
+        |alpha1| <= (1 - alpha_margin) x_bar, in (0, 1). 0.04 (the class default) is the
+        paper-scenario value; the yaw default of ``default_gains`` is larger, sized for a
+        sampled, delayed loop (``docs/delay.md``).
+    alpha_hold : float
+        Hold eta_hat for up to this long [s] while alpha1 is saturated and the state is
+        still short of it (z2 of the opposite sign to alpha1): during a large set-point step
+        z2 then measures the transient, not the disturbance (conditional integration on the
+        virtual control). Beyond the saturated alpha1 (towards the bound), and once the hold
+        time is used up (a state kept short of alpha1 by a wrong estimate), eta_hat adapts
+        as usual. 0 (the class default) never holds.
     law : str
         The name reported in the diagnostics.
 
     """
 
     __slots__ = ('input_gain', 'k0', 'k1', 'k3', 'k_h', 'gamma', 'eta_max', 'k_soft',
-                 'adaptive', 'wrap_angle', 'soft_constraint', '_inv_g', '_inv_kh',
-                 '_z2', '_alpha')
+                 'adaptive', 'wrap_angle', 'soft_constraint', 'alpha_hold', 'period_caps',
+                 'latency', '_inv_g',
+                 '_inv_kh', '_z2', '_alpha', '_alpha_fraction', '_alpha_sat', '_held')
 
     def __init__(self, input_gain: float = 1.0, state_bound: float = 2.0,
                  max_input: float = 20.0, *, k0: float = 1.0, k1: float = 10.0,
@@ -113,9 +129,17 @@ class SecondOrderASMIBC(ControllerBase):
                  eta_max: Optional[float] = None, k_soft: float = 100.0,
                  bound_rate: float = 2.0,
                  adaptive: bool = True, wrap_angle: bool = False,
-                 soft_constraint: bool = True, law: str = 'asmibc') -> None:
+                 soft_constraint: bool = True, alpha_margin: float = ALPHA_MARGIN,
+                 alpha_hold: Optional[float] = None, period_caps: bool = True,
+                 latency: float = 0.0, law: str = 'asmibc') -> None:
         super().__init__(law, state_bound, max_input, bound_rate, output_name='max_input',
                          bound_name='state_bound')
+        self.alpha_margin = alpha_margin
+        self.alpha_hold = 0.0 if alpha_hold is None else check_gain('alpha_hold', alpha_hold)
+        self.period_caps = bool(period_caps)
+        self.latency = check_gain('latency', latency, 'non-negative')
+        self._alpha_sat = False
+        self._held = 0.0
         self.input_gain = check_gain('input_gain', input_gain)
         self._inv_g = 1.0 / self.input_gain
         self.k0 = check_gain('k0', k0)
@@ -132,11 +156,25 @@ class SecondOrderASMIBC(ControllerBase):
         self._z2 = 0.0
         self._alpha = 0.0
 
+    @property
+    def alpha_margin(self) -> float:
+        """Return the free fraction of the bound above the saturation of alpha1."""
+        return 1.0 - self._alpha_fraction
+
+    @alpha_margin.setter
+    def alpha_margin(self, value: float) -> None:
+        m = check_gain('alpha_margin', value)
+        if m >= 1.0:
+            raise ValueError(f'alpha_margin must be below 1 (got {value!r})')
+        self._alpha_fraction = 1.0 - m
+
     def reset(self) -> None:
         """Reset eta_hat to 0 and the effective bound to its target."""
         super().reset()
         self._z2 = 0.0
         self._alpha = 0.0
+        self._alpha_sat = False
+        self._held = 0.0
 
     def update(self, x1: float, x2: float, y_d: float, y_d_dot: float, dt: float,
                y_d_ddot: float = 0.0, nominal_accel: float = 0.0) -> float:
@@ -193,17 +231,40 @@ class SecondOrderASMIBC(ControllerBase):
         b2 = b * b
         inv_k = (b2 - xc * xc) / b2
         k0 = self.k0
-        alim = ALPHA_FRACTION * b
+        k1 = self.k1
+        k3 = self.k3
+        frac = self._alpha_fraction
+        period = dt + self.latency
+        caps = self.period_caps and period > 0.0
+        limited = False
+        if caps:
+            # Gains per control period (docs/delay.md): (k1 + k3) T <= STEP_RATE_GAIN and a
+            # margin of MARGIN_RATE T (at most MARGIN_MAX) of the bound above the saturation
+            # of alpha1, T = dt + latency.
+            kp = k1 + k3
+            if kp * period > STEP_RATE_GAIN:
+                scale = STEP_RATE_GAIN / (kp * period)
+                k1 *= scale
+                k3 *= scale
+                limited = True
+            f = MARGIN_RATE * period
+            f = 1.0 - (f if f < MARGIN_MAX else MARGIN_MAX)
+            if f < frac:
+                frac = f
+        alim = frac * b
         alpha = y_d_dot - k0 * z1
         if alpha > alim:
             alpha = alim
             z2 = xc - alpha
             l1_term = 0.0
+            alpha_sat = True
         elif alpha < -alim:
             alpha = -alim
             z2 = xc - alpha
             l1_term = 0.0
+            alpha_sat = True
         else:
+            alpha_sat = False
             z2 = xc - alpha
             alpha_dot = y_d_ddot - k0 * (xc - y_d_dot)
             if alpha_dot == 0.0:
@@ -219,19 +280,22 @@ class SecondOrderASMIBC(ControllerBase):
         xi = az2 * self._inv_kh
         if xi > XI_MAX:
             xi = XI_MAX
-        slide = self.k3 / (1.0 - xi)
+        slide = k3 / (1.0 - xi)
         eta = self._eta
-        u_raw = (l1_term - (self.k1 + slide) * z2 - nominal_accel - eta
+        u_raw = (l1_term - (k1 + slide) * z2 - nominal_accel - eta
                  - z1 * inv_k) * self._inv_g
         if violated and self.soft_constraint:
+            ks = self.k_soft
+            if caps and ks * period > SOFT_STEP_GAIN:
+                ks = SOFT_STEP_GAIN / period
             if x2 > 0.0:
                 push = (-nominal_accel - eta
-                        - self.k_soft * (x2 - SOFT_TARGET_FRACTION * b)) * self._inv_g
+                        - ks * (x2 - SOFT_TARGET_FRACTION * b)) * self._inv_g
                 if push < u_raw:
                     u_raw = push
             else:
                 push = (-nominal_accel - eta
-                        - self.k_soft * (x2 + SOFT_TARGET_FRACTION * b)) * self._inv_g
+                        - ks * (x2 + SOFT_TARGET_FRACTION * b)) * self._inv_g
                 if push > u_raw:
                     u_raw = push
         umax = self.max_output
@@ -246,9 +310,25 @@ class SecondOrderASMIBC(ControllerBase):
             sat = 0
         else:
             raise ArithmeticError('non-finite command: are the gains absurdly large?')
-        if self.adaptive and not violated:
-            # eta_hat' = gamma z2 K; conditional integration against the saturation.
+        if limited and alpha_sat and (z2 > 0.0) != (alpha > 0.0):
+            # Rate gains capped by the period, alpha1 saturated and the state still short of
+            # it: for alpha_hold seconds z2 is taken as the transient of a large step, not
+            # the disturbance (conditional integration on the virtual control); after that
+            # it is adapted on as usual.
+            held = self._held + dt
+            self._held = held
+            hold = violated or held <= self.alpha_hold
+        else:
+            self._held = 0.0
+            hold = violated
+        if self.adaptive and not hold:
+            # eta_hat' = gamma z2 K (gamma K dt^2 <= STEP_ADAPT_GAIN per control period);
+            # conditional integration against the saturation.
             d_eta = self.gamma * z2 * dt / inv_k
+            if caps:
+                gmax = STEP_ADAPT_GAIN / (period * period)
+                if self.gamma > gmax * inv_k:
+                    d_eta = gmax * z2 * dt
             if sat == 0 or (d_eta > 0.0) == (sat > 0):
                 eta += d_eta
                 emax = self.eta_max
@@ -262,6 +342,7 @@ class SecondOrderASMIBC(ControllerBase):
         self._err = z1
         self._z2 = z2
         self._alpha = alpha
+        self._alpha_sat = alpha_sat
         self._state = x2
         self._k2 = slide * az2
         self._u = u
@@ -287,7 +368,8 @@ class SecondOrderASMIBC(ControllerBase):
         -------
         dict
             The common keys plus ``rate_error`` (z2), ``virtual_control`` (alpha1, r_d in
-            the yaw loop) and ``barrier_gain`` (K at the clipped state).
+            the yaw loop), ``virtual_control_saturated`` (alpha1 at +-(1 - alpha_margin)
+            x_bar) and ``barrier_gain`` (K at the clipped state).
 
         """
         out = super().diagnostics()
@@ -295,6 +377,7 @@ class SecondOrderASMIBC(ControllerBase):
         x = min(abs(self._state), CLIP_FRACTION * b)
         out['rate_error'] = self._z2
         out['virtual_control'] = self._alpha
+        out['virtual_control_saturated'] = self._alpha_sat
         out['barrier_gain'] = b * b / (b * b - x * x)
         return out
 
@@ -336,16 +419,19 @@ class SpeedASMIBC(ControllerBase):
     """
 
     __slots__ = ('mass', 'k1', 'k3', 'k_h', 'gamma', 'eta_max', 'k_soft', 'adaptive',
-                 'soft_constraint', '_inv_kh', '_desired', '_e')
+                 'soft_constraint', 'period_caps', 'latency', '_inv_kh', '_desired', '_e')
 
     def __init__(self, mass: float = 6.5, speed_bound: float = 2.5, max_thrust: float = 25.0,
                  *, k1: float = 10.0, k3: float = 5.0, k_h: float = 2.5, gamma: float = 30.0,
                  eta_max: Optional[float] = None, k_soft: float = 100.0,
                  bound_rate: float = 2.0,
                  adaptive: bool = True, soft_constraint: bool = True,
+                 period_caps: bool = True, latency: float = 0.0,
                  law: str = 'asmibc') -> None:
         super().__init__(law, speed_bound, max_thrust, bound_rate, output_name='max_thrust',
                          bound_name='speed_bound')
+        self.period_caps = bool(period_caps)
+        self.latency = check_gain('latency', latency, 'non-negative')
         self.mass = check_gain('mass', mass)
         self.k1 = check_gain('k1', k1)
         self.k3 = check_gain('k3', k3)
@@ -426,23 +512,36 @@ class SpeedASMIBC(ControllerBase):
             else:
                 l1_term = (b / (2.0 * e) * _log1p(2.0 * b * e / ((b - xc) * (b + ud)))
                            * desired_accel * inv_k)
+        k1 = self.k1
+        k3 = self.k3
+        period = dt + self.latency
+        caps = self.period_caps and period > 0.0
+        if caps:
+            kp = k1 + k3
+            if kp * period > STEP_RATE_GAIN:
+                scale = STEP_RATE_GAIN / (kp * period)
+                k1 *= scale
+                k3 *= scale
         ae = e if e >= 0.0 else -e
         xi = ae * self._inv_kh
         if xi > XI_MAX:
             xi = XI_MAX
-        slide = self.k3 / (1.0 - xi)
+        slide = k3 / (1.0 - xi)
         eta = self._eta
         m = self.mass
-        f_raw = (l1_term - (self.k1 + slide) * e - nominal_accel - eta) * m
+        f_raw = (l1_term - (k1 + slide) * e - nominal_accel - eta) * m
         if violated and self.soft_constraint:
+            ks = self.k_soft
+            if caps and ks * period > SOFT_STEP_GAIN:
+                ks = SOFT_STEP_GAIN / period
             if speed > 0.0:
                 push = (-nominal_accel - eta
-                        - self.k_soft * (speed - SOFT_TARGET_FRACTION * b)) * m
+                        - ks * (speed - SOFT_TARGET_FRACTION * b)) * m
                 if push < f_raw:
                     f_raw = push
             else:
                 push = (-nominal_accel - eta
-                        - self.k_soft * (speed + SOFT_TARGET_FRACTION * b)) * m
+                        - ks * (speed + SOFT_TARGET_FRACTION * b)) * m
                 if push > f_raw:
                     f_raw = push
         fmax = self.max_output
@@ -459,6 +558,10 @@ class SpeedASMIBC(ControllerBase):
             raise ArithmeticError('non-finite command: are the gains absurdly large?')
         if self.adaptive and not violated:
             d_eta = self.gamma * e * dt / inv_k
+            if caps:
+                gmax = STEP_ADAPT_GAIN / (period * period)
+                if self.gamma > gmax * inv_k:
+                    d_eta = gmax * e * dt
             if sat == 0 or (d_eta > 0.0) == (sat > 0):
                 eta += d_eta
                 emax = self.eta_max

@@ -31,8 +31,11 @@ from typing import Tuple
 CLIP_MARGIN = 1e-3
 #: Fraction of the bound the state is clipped to.
 CLIP_FRACTION = 1.0 - CLIP_MARGIN
-#: The virtual control alpha1 (r_d, u_d) is saturated at +-ALPHA_FRACTION * bound.
+#: The virtual control alpha1 (r_d, u_d) is saturated at +-ALPHA_FRACTION * bound (the
+#: controllers' default; the second-order / yaw laws take their own ``alpha_margin``).
 ALPHA_FRACTION = 0.96
+#: The free fraction of the bound above that saturation, 1 - ALPHA_FRACTION.
+ALPHA_MARGIN = 1.0 - ALPHA_FRACTION
 #: |xi| = |z2| / k_h is clipped at XI_MAX in the adaptive sliding gain.
 XI_MAX = 0.98
 #: Below |z| < TAYLOR_RELATIVE * bound, l1 uses its first-order Taylor limit.

@@ -33,6 +33,22 @@ BOUND_CREEP = 0.1
 INPUT_CLAMP = 1.0e100
 #: The soft-constraint fallback pushes the state towards this fraction of the bound.
 SOFT_TARGET_FRACTION = 0.9
+#: Gains per control period (ASMIBC / IBC, ``period_caps``; docs/delay.md). The laws are
+#: continuous-time designs; sampled every dt behind a transport delay of one to two periods
+#: (the robot: 40 Hz odometry, 20-40 ms to the motors) they keep their gains only up to
+#: (k1 + k3) dt <= STEP_RATE_GAIN (both scaled down together) ...
+STEP_RATE_GAIN = 0.15
+#: ... and gamma K dt^2 <= STEP_ADAPT_GAIN (the adaptation rate gamma K, amplified by the
+#: barrier gain K near the bound, is what turns a delayed loop into an oscillation) ...
+STEP_ADAPT_GAIN = 0.015
+#: ... alpha1 (r_d) is saturated at most at 1 - min(MARGIN_RATE dt, MARGIN_MAX) of the
+#: bound, leaving room for the overshoot of a sampled, delayed rate loop ...
+MARGIN_RATE = 10.0
+MARGIN_MAX = 0.2
+#: ... and the soft-constraint push k_soft is capped at SOFT_STEP_GAIN / dt: per control
+#: period it asks for at most half of the excess (a 100 1/s push sampled at 40 Hz behind
+#: 40 ms of delay is a relay that locks the loop into a limit cycle).
+SOFT_STEP_GAIN = 0.5
 
 
 def check_gain(name: str, value, rule: str = 'positive') -> float:

@@ -25,7 +25,7 @@ the same anti-windup as eta_hat: conditional integration against the saturation 
 import math
 
 from cdr_control.control.asmibc import SecondOrderASMIBC, SpeedASMIBC
-from cdr_control.control.barrier import CLIP_FRACTION
+from cdr_control.control.barrier import ALPHA_MARGIN, CLIP_FRACTION
 from cdr_control.control.base import (check_gain, check_inputs, clamp_input, ControllerBase,
                                       dt_error, DT_MAX, YawInterface)
 
@@ -60,6 +60,10 @@ class SecondOrderIBC(SecondOrderASMIBC):
         Wrap z1 to [-pi, pi) (yaw loop).
     soft_constraint : bool
         Use the soft-constraint fallback beyond the bound.
+    alpha_margin : float
+        Free fraction of the bound above the saturation of alpha1, in (0, 1).
+    period_caps : bool
+        Cap k1 and the margin per control period (see ``SecondOrderASMIBC``).
     law : str
         The name reported in the diagnostics.
 
@@ -70,10 +74,12 @@ class SecondOrderIBC(SecondOrderASMIBC):
     def __init__(self, input_gain: float = 1.0, state_bound: float = 2.0,
                  max_input: float = 20.0, *, k0: float = 1.0, k1: float = 10.0,
                  k_soft: float = 100.0, bound_rate: float = 2.0, wrap_angle: bool = False,
-                 soft_constraint: bool = True, law: str = 'ibc') -> None:
+                 soft_constraint: bool = True, alpha_margin: float = ALPHA_MARGIN,
+                 period_caps: bool = True, latency: float = 0.0, law: str = 'ibc') -> None:
         super().__init__(input_gain, state_bound, max_input, k0=k0, k1=k1, k_soft=k_soft,
                          bound_rate=bound_rate, adaptive=False, wrap_angle=wrap_angle,
-                         soft_constraint=soft_constraint, law=law)
+                         soft_constraint=soft_constraint, alpha_margin=alpha_margin,
+                         period_caps=period_caps, latency=latency, law=law)
         self.k3 = 0.0
 
 
@@ -106,10 +112,12 @@ class SpeedIBC(SpeedASMIBC):
 
     def __init__(self, mass: float = 6.5, speed_bound: float = 2.5, max_thrust: float = 25.0,
                  *, k1: float = 10.0, k_soft: float = 100.0, bound_rate: float = 2.0,
-                 soft_constraint: bool = True, law: str = 'ibc') -> None:
+                 soft_constraint: bool = True, period_caps: bool = True,
+                 latency: float = 0.0, law: str = 'ibc') -> None:
         super().__init__(mass, speed_bound, max_thrust, k1=k1, k_soft=k_soft,
                          bound_rate=bound_rate, adaptive=False,
-                         soft_constraint=soft_constraint, law=law)
+                         soft_constraint=soft_constraint, period_caps=period_caps,
+                         latency=latency, law=law)
         self.k3 = 0.0
 
 
