@@ -191,6 +191,161 @@ def test_pid_hand_worked():
     assert sp.update(1.9, 2.0, DT) == pytest.approx(6.5 * (1.0 + 10.0 * 0.1 * DT))
 
 
+# -- gains per control period (docs/delay.md) ------------------------------------------------
+
+def test_yaw_gains_are_capped_per_control_period():
+    # At 40 Hz: (k_r1 + k_r3) dt = 50 * 0.025 = 1.25 > 0.15, so both are scaled by 0.12
+    # (4.8 and 1.2); gamma K dt^2 = 30 * 1.0064 * 6.25e-4 > 0.015, so the adaptation rate
+    # gamma K is 0.015 / dt^2 = 24; r_d is saturated at 1 - min(10 dt, 0.2) = 0.8 of the bound.
+    dt = 0.025
+    c = make_yaw_controller('asmibc', inertia=0.108, yaw_rate_bound=2.5, max_torque=1e3)
+    psi, r, psi_d, psi_d_dot = 0.0, 0.2, 0.2, 0.1
+    e = -0.2
+    r_d = -2.0 * e + 0.1
+    e_r = r - r_d
+    r_d_dot = -2.0 * (r - 0.1)
+    K = 6.25 / (6.25 - 0.04)
+    k2 = 1.2 * abs(e_r) / (1.0 - abs(e_r) / 3.0)
+    want = 0.108 * (-4.8 * e_r - e / K + _l1_log(e_r, r_d, 2.5) * r_d_dot / K
+                    - k2 * math.copysign(1.0, e_r))
+    assert c.update(psi, r, psi_d, psi_d_dot, dt) == pytest.approx(want, rel=1e-12)
+    assert c.disturbance_estimate == pytest.approx(24.0 * e_r * dt, rel=1e-12)
+    # The same law without the caps: the paper's gains at any rate.
+    raw = make_yaw_controller('asmibc', inertia=0.108, yaw_rate_bound=2.5, max_torque=1e3,
+                              period_caps=False)
+    k2 = 10.0 * abs(e_r) / (1.0 - abs(e_r) / 3.0)
+    want_raw = 0.108 * (-40.0 * e_r - e / K + _l1_log(e_r, r_d, 2.5) * r_d_dot / K
+                        - k2 * math.copysign(1.0, e_r))
+    assert raw.update(psi, r, psi_d, psi_d_dot, dt) == pytest.approx(want_raw, rel=1e-12)
+    assert raw.disturbance_estimate == pytest.approx(30.0 * K * e_r * dt, rel=1e-12)
+    # latency adds to dt in the caps (dt 10 ms + 15 ms = the 40 Hz caps); eta integrates dt.
+    lat = make_yaw_controller('asmibc', inertia=0.108, yaw_rate_bound=2.5, max_torque=1e3,
+                              latency=0.015)
+    assert lat.update(psi, r, psi_d, psi_d_dot, 0.01) == pytest.approx(want, rel=1e-12)
+    assert lat.disturbance_estimate == pytest.approx(24.0 * e_r * 0.01, rel=1e-12)
+    # At 1 kHz nothing is capped: 50 * 0.001 < 0.15 (the paper's scenarios are unchanged).
+    fast = make_yaw_controller('asmibc', inertia=0.108, yaw_rate_bound=2.5, max_torque=1e3)
+    slow = make_yaw_controller('asmibc', inertia=0.108, yaw_rate_bound=2.5, max_torque=1e3,
+                               period_caps=False)
+    for _ in range(5):
+        assert fast.update(psi, r, psi_d, psi_d_dot, DT) == slow.update(psi, r, psi_d,
+                                                                       psi_d_dot, DT)
+    assert fast.disturbance_estimate == slow.disturbance_estimate
+
+
+@pytest.mark.parametrize('dt, fraction', [(0.001, 0.96), (0.01, 0.9), (0.025, 0.8),
+                                          (0.1, 0.8)])
+def test_virtual_control_margin_grows_with_the_control_period(dt, fraction):
+    c = make_yaw_controller('asmibc', yaw_rate_bound=2.5, max_torque=1e3)
+    c.update(0.0, 0.0, 2.0, 0.0, dt)                  # r_d = -2 * -2 = 4 rad/s, saturated
+    d = c.diagnostics()
+    assert d['virtual_control'] == pytest.approx(fraction * 2.5)
+    assert d['virtual_control_saturated'] is True
+    # An explicit margin larger than the period's wins.
+    wide = make_yaw_controller('asmibc', yaw_rate_bound=2.5, max_torque=1e3, alpha_margin=0.3)
+    wide.update(0.0, 0.0, 2.0, 0.0, dt)
+    assert wide.diagnostics()['virtual_control'] == pytest.approx(0.7 * 2.5)
+
+
+def test_speed_gains_are_capped_per_control_period():
+    # (k_u1 + k_u3) dt = 15 * 0.025 > 0.15: scaled by 0.4 to 4 and 2.
+    dt = 0.025
+    c = make_speed_controller('asmibc', mass=6.5, speed_bound=2.5, max_thrust=1e3)
+    e = -0.3
+    K = 6.25 / (6.25 - 1.44)
+    k2 = 2.0 * 0.3 / (1.0 - 0.3 / 2.5)
+    assert c.update(1.2, 1.5, dt) == pytest.approx(6.5 * (-4.0 * e + k2), rel=1e-12)
+    # gamma K dt^2 = 30 * 1.3 * 6.25e-4 = 0.024 > 0.015: the rate is 24.
+    assert c.disturbance_estimate == pytest.approx(24.0 * e * dt, rel=1e-12)
+    assert 30.0 * K * dt * dt > 0.015
+    raw = make_speed_controller('asmibc', mass=6.5, speed_bound=2.5, max_thrust=1e3,
+                                period_caps=False)
+    k2 = 5.0 * 0.3 / (1.0 - 0.3 / 2.5)
+    assert raw.update(1.2, 1.5, dt) == pytest.approx(6.5 * (-10.0 * e + k2), rel=1e-12)
+    assert raw.disturbance_estimate == pytest.approx(30.0 * K * e * dt, rel=1e-12)
+
+
+def test_soft_push_is_capped_per_control_period():
+    # r = 2.6 > 2.5: the push -k_soft (r - 0.9 r_bar) with k_soft at most 0.5 / dt = 20.
+    dt = 0.025
+    for caps, k_soft in ((True, 20.0), (False, 100.0)):
+        c = make_yaw_controller('ibc', inertia=0.108, yaw_rate_bound=2.5, max_torque=1e3,
+                                k_r1=0.01, period_caps=caps)
+        got = c.update(0.0, 2.6, 0.0, 0.0, dt)
+        assert c.diagnostics()['bound_violated']
+        assert got == pytest.approx(-0.108 * k_soft * (2.6 - 2.25), rel=1e-12)
+
+
+def test_eta_hat_is_held_while_a_saturated_r_d_is_being_reached():
+    # 40 Hz, r_d saturated at +2 rad/s and r = 0 short of it: eta_hat is held for
+    # alpha_hold = 1.5 s (the rise of a large step), then adapts (a wrong estimate that keeps
+    # r short of r_d is corrected).
+    dt = 0.025
+    c = make_yaw_controller('asmibc', yaw_rate_bound=2.5, max_torque=1e3)
+    assert c.alpha_hold == 1.5
+    etas = []
+    for _ in range(70):
+        c.update(0.0, 0.0, 2.0, 0.0, dt)
+        etas.append(c.disturbance_estimate)
+    assert all(v == 0.0 for v in etas[:60]) and etas[60] < 0.0
+    # Beyond the saturated r_d (towards the bound) it adapts at once.
+    c.reset()
+    c.update(0.0, 2.1, 2.0, 0.0, dt)
+    assert c.disturbance_estimate > 0.0
+    # An unsaturated r_d resets the hold time.
+    c.reset()
+    for _ in range(50):
+        c.update(0.0, 0.0, 2.0, 0.0, dt)
+    c.update(0.0, 0.0, 0.0, 0.0, dt)
+    for _ in range(50):
+        c.update(0.0, 0.0, 2.0, 0.0, dt)
+        assert c.disturbance_estimate == 0.0
+    # At 1 kHz the rate gains are not capped and nothing is held (the paper's law).
+    fast = make_yaw_controller('asmibc', yaw_rate_bound=2.5, max_torque=1e3)
+    fast.update(0.0, 0.0, 2.0, 0.0, DT)
+    assert fast.disturbance_estimate < 0.0
+
+
+def test_new_keywords_are_validated():
+    for name, bad in (('alpha_margin', [0.0, 1.0, 1.5, -0.1, math.nan]),
+                      ('alpha_hold', [0.0, -1.0, math.inf]),
+                      ('latency', [-0.01, math.nan, math.inf])):
+        for v in bad:
+            with pytest.raises(ValueError, match=name):
+                make_yaw_controller('asmibc', **{name: v})
+    c = make_yaw_controller('ibc', alpha_margin=0.5, latency=0.0)
+    assert c.alpha_margin == pytest.approx(0.5) and c.latency == 0.0
+    assert make_speed_controller('asmibc', latency=0.02).latency == 0.02
+    with pytest.raises(ValueError, match='unknown gain'):
+        make_speed_controller('asmibc', alpha_margin=0.1)
+
+
+@pytest.mark.parametrize('loop, authority', [('speed', 25.0 / 6.5), ('yaw', 12.5 / 0.108),
+                                             ('second_order', 20.0)])
+def test_disturbance_estimate_can_be_set_as_a_prior(loop, authority):
+    make = {'speed': make_speed_controller, 'yaw': make_yaw_controller,
+            'second_order': make_second_order_controller}[loop]
+    c = make('asmibc')
+    assert c.set_disturbance_estimate(-3.0) is True
+    assert c.disturbance_estimate == -3.0
+    assert c.set_disturbance_estimate(1e9) is True          # clipped to eta_max
+    assert c.disturbance_estimate == pytest.approx(authority)
+    with pytest.raises(ValueError, match='value'):
+        c.set_disturbance_estimate(math.nan)
+    assert c.disturbance_estimate == pytest.approx(authority)
+    # The next step starts from it: u1 carries -eta_hat / g.
+    fresh = make('asmibc', eta_max=100.0)
+    primed = make('asmibc', eta_max=100.0)
+    primed.set_disturbance_estimate(2.0)
+    args = (1.0, 1.2, DT) if loop == 'speed' else (0.1, 0.2, 0.3, 0.0, DT)
+    gain = 6.5 if loop == 'speed' else (0.108 if loop == 'yaw' else 1.0)
+    assert primed.update(*args) == pytest.approx(fresh.update(*args) - 2.0 * gain)
+    for law in ('asmibc_no_adapt', 'ibc', 'smc', 'pid'):
+        other = make(law)
+        assert other.set_disturbance_estimate(2.0) is False
+        assert other.disturbance_estimate == 0.0
+
+
 def test_output_is_saturated_and_flagged():
     c = make_yaw_controller('asmibc', max_torque=0.5)
     assert c.update(0.0, 0.0, 2.0, 0.0, DT) == 0.5

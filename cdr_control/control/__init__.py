@@ -23,6 +23,12 @@ factory k_u1 (= k1), k_u3 (= k3), k_hu (= k_h), gamma_u (= gamma); either spelli
 both at once. Gains of the other laws of the same loop are accepted and ignored (one config
 can hold every law's gains); an unknown name is a ValueError. The defaults
 (``default_gains``) were chosen on the paper's section 5.2 scenarios (the paper gives none).
+
+They are continuous-time gains. ASMIBC and IBC cap them per control period (the ``dt`` they
+are called with, plus an optional ``latency``): at 1 kHz nothing changes, at the robot's
+40 Hz with 20-40 ms to the motors the rate loop runs with (k1 + k3) dt = 0.15, a bounded
+adaptation rate and r_d saturated at 0.8 of the bound (``asmibc`` module docstring,
+``docs/delay.md``, ``python -m cdr_sim.delay_study``). ``period_caps=False`` turns that off.
 """
 
 from typing import Dict, Mapping
@@ -66,7 +72,10 @@ _SPEED_KEYS = {
 _YAW_ALIASES = {'k_psi': 'k0', 'k_r1': 'k1', 'k_r3': 'k3', 'k_hr': 'k_h', 'gamma_r': 'gamma'}
 _SPEED_ALIASES = {'k_u1': 'k1', 'k_u3': 'k3', 'k_hu': 'k_h', 'gamma_u': 'gamma'}
 
-# Defaults (class keywords), chosen on the paper's section 5.2 scenarios; see README.
+# Defaults (class keywords), chosen on the paper's section 5.2 scenarios; see README. The
+# yaw ASMIBC's alpha_hold (s) acts only while the period caps limit k1 + k3 (docs/delay.md).
+# Keywords without a number here (period_caps, latency, alpha_margin) keep the class
+# defaults (True, 0, 0.04).
 _DEFAULTS = {
     'second_order': {
         'asmibc': {'k0': 1.0, 'k1': 10.0, 'k3': 5.0, 'k_h': 2.0, 'gamma': 25.0},

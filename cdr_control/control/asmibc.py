@@ -5,8 +5,9 @@ ASMIBC, the adaptive sliding-mode integral barrier controller (paper 30-36, math
 Two channels, one law each:
 
 * ``SecondOrderASMIBC``: the plant x1' = x2, x2' = f + g u + eta with the bound |x2| < x_bar.
-  Backstepping virtual control alpha1 = -k0 z1 + y_d' (saturated at +-0.96 x_bar, with
-  alpha1' := 0 while saturated), z1 = x1 - y_d (wrapped to [-pi, pi) for an angle),
+  Backstepping virtual control alpha1 = -k0 z1 + y_d' (saturated at +-0.96 x_bar, less at
+  coarse sampling, see below; alpha1' := 0 while saturated), z1 = x1 - y_d (wrapped to
+  [-pi, pi) for an angle),
   z2 = x2 - alpha1, and::
 
       u  = u1 + u2
@@ -41,11 +42,40 @@ Guards and additions to the paper (math.md section 6):
   the clipped law and a proportional push ``(1/g)[-f - eta_hat - k_soft (x2 - 0.9 x_bar sgn
   x2)]``, saturated; the adaptation is frozen. The paper's conclusion names this open problem.
 * The bound given by ``set_bound`` is followed with a rate limit (``base.ControllerBase``).
+* **Gains per control period** (``period_caps=True``, the default; ``docs/delay.md``). The
+  paper tunes the laws in continuous time at 1 kHz. On the robot the loop is sampled at the
+  40 Hz of the odometry and a command reaches the motors 20-40 ms after its measurement;
+  with the 1 kHz gains (k1 + k3 = 50 1/s, gamma K up to 30 x 500, k_soft 100) that loop
+  oscillates through the bound (the yaw rate at 2-3 times r_bar, the torque saturated most
+  of the time). With T = dt + ``latency`` (dt: the period the law is called with; latency:
+  any delay beyond about one period that the caller knows of, default 0), every step uses
+
+  - k1 and k3 scaled down together so that (k1 + k3) T <= 0.15 (``STEP_RATE_GAIN``): the
+    rate loop keeps a phase margin of about 50 degrees with up to about two periods of
+    delay (40 Hz: 6 1/s);
+  - the adaptation rate gamma K capped at 0.015 / T^2 (``STEP_ADAPT_GAIN``; 40 Hz: 24): the
+    barrier gain K multiplies the adaptation near the bound, which in continuous time is
+    what keeps the state inside, and in a delayed loop what makes eta_hat oscillate;
+  - alpha1 saturated at (1 - min(10 T, 0.2)) x_bar at most (``MARGIN_RATE``,
+    ``MARGIN_MAX``; 40 Hz: 0.8 x_bar, 100 Hz: 0.9, 1 kHz: the 0.96 of ``alpha_margin``),
+    room for the overshoot and the noise of the slower loop;
+  - k_soft capped at 0.5 / T (``SOFT_STEP_GAIN``);
+  - while the rate gains are capped, alpha1 is saturated and the state is still short of it,
+    eta_hat is held for up to ``alpha_hold`` seconds (1.5 s in the yaw defaults): during a
+    large heading step z2 is the transient of the slower loop, not the disturbance, and
+    integrating it winds eta_hat up by about gamma alpha1 / k1 (conditional integration on
+    the virtual control, as on the actuator). After the hold a state kept short of alpha1
+    by a wrong estimate is adapted on as usual (no lock-up on a long saturated turn).
+
+  At 1 kHz (k1 + k3 = 50: 0.05 < 0.15, gamma K dt^2 < 0.015 up to K = 500) nothing is
+  capped and the law is the paper's, bit for bit; ``period_caps=False`` gives the paper's
+  law at any rate.
 * Non-finite inputs raise ValueError; finite inputs beyond 1e100 are clamped to it. A NaN
   command could then only come from gains so large that products overflow (validated gains
   are merely finite): ArithmeticError is raised rather than a NaN returned.
 
-Every per-step method is plain ``math`` on locals and slots (about 1 us in CPython 3.12).
+Every per-step method is plain ``math`` on locals and slots (about 1 us in CPython 3.12;
+the period caps add a few multiplications and comparisons).
 """
 
 import math
@@ -106,13 +136,22 @@ class SecondOrderASMIBC(ControllerBase):
         |alpha1| <= (1 - alpha_margin) x_bar, in (0, 1). 0.04 (the class default) is the
         paper-scenario value; the yaw default of ``default_gains`` is larger, sized for a
         sampled, delayed loop (``docs/delay.md``).
-    alpha_hold : float
-        Hold eta_hat for up to this long [s] while alpha1 is saturated and the state is
-        still short of it (z2 of the opposite sign to alpha1): during a large set-point step
-        z2 then measures the transient, not the disturbance (conditional integration on the
-        virtual control). Beyond the saturated alpha1 (towards the bound), and once the hold
-        time is used up (a state kept short of alpha1 by a wrong estimate), eta_hat adapts
-        as usual. 0 (the class default) never holds.
+    alpha_hold : float or None
+        While the period caps limit k1 and k3, hold eta_hat for up to this long [s] while
+        alpha1 is saturated and the state is still short of it (z2 of the opposite sign to
+        alpha1): during a large set-point step z2 then measures the transient, not the
+        disturbance (conditional integration on the virtual control). Beyond the saturated
+        alpha1 (towards the bound), and once the hold time is used up (a state kept short
+        of alpha1 by a wrong estimate), eta_hat adapts as usual. None (the class default)
+        never holds; the yaw default is 1.5 s.
+    period_caps : bool
+        Cap the gains per control period (module docstring): (k1 + k3) T <= 0.15,
+        gamma K T^2 <= 0.015, |alpha1| <= (1 - min(10 T, 0.2)) x_bar, k_soft T <= 0.5,
+        with T = dt + latency. False: the paper's law at any rate.
+    latency : float
+        Transport delay [s] beyond about one control period that the caller knows of
+        (e.g. a loop run at 100 Hz on odometry 40 ms old); adds to dt in the caps. 0
+        (default): the caps assume a command is applied within about two periods.
     law : str
         The name reported in the diagnostics.
 
@@ -167,6 +206,16 @@ class SecondOrderASMIBC(ControllerBase):
         if m >= 1.0:
             raise ValueError(f'alpha_margin must be below 1 (got {value!r})')
         self._alpha_fraction = 1.0 - m
+
+    def set_disturbance_estimate(self, value: float) -> bool:
+        """Set eta_hat (clipped to +-eta_max); see ``ControllerBase``."""
+        super().set_disturbance_estimate(value)
+        if not self.adaptive:
+            return False
+        emax = self.input_gain * self.max_output if self.eta_max is None else self.eta_max
+        v = float(value)
+        self._eta = emax if v > emax else (-emax if v < -emax else v)
+        return True
 
     def reset(self) -> None:
         """Reset eta_hat to 0 and the effective bound to its target."""
@@ -325,10 +374,8 @@ class SecondOrderASMIBC(ControllerBase):
             # eta_hat' = gamma z2 K (gamma K dt^2 <= STEP_ADAPT_GAIN per control period);
             # conditional integration against the saturation.
             d_eta = self.gamma * z2 * dt / inv_k
-            if caps:
-                gmax = STEP_ADAPT_GAIN / (period * period)
-                if self.gamma > gmax * inv_k:
-                    d_eta = gmax * z2 * dt
+            if caps and self.gamma * period * period > STEP_ADAPT_GAIN * inv_k:
+                d_eta = STEP_ADAPT_GAIN / (period * period) * z2 * dt
             if sat == 0 or (d_eta > 0.0) == (sat > 0):
                 eta += d_eta
                 emax = self.eta_max
@@ -413,6 +460,12 @@ class SpeedASMIBC(ControllerBase):
         False holds eta_hat at 0 ("ASMIBC without adaptive compensation").
     soft_constraint : bool
         Use the soft-constraint fallback beyond the bound (else only the clipped law).
+    period_caps : bool
+        Cap the gains per control period: (k1 + k3) T <= 0.15, gamma K T^2 <= 0.015,
+        k_soft T <= 0.5, T = dt + latency (see the module docstring). False: the paper's
+        law at any rate.
+    latency : float
+        Transport delay [s] beyond about one control period; adds to dt in the caps.
     law : str
         The name reported in the diagnostics.
 
@@ -558,10 +611,8 @@ class SpeedASMIBC(ControllerBase):
             raise ArithmeticError('non-finite command: are the gains absurdly large?')
         if self.adaptive and not violated:
             d_eta = self.gamma * e * dt / inv_k
-            if caps:
-                gmax = STEP_ADAPT_GAIN / (period * period)
-                if self.gamma > gmax * inv_k:
-                    d_eta = gmax * e * dt
+            if caps and self.gamma * period * period > STEP_ADAPT_GAIN * inv_k:
+                d_eta = STEP_ADAPT_GAIN / (period * period) * e * dt
             if sat == 0 or (d_eta > 0.0) == (sat > 0):
                 eta += d_eta
                 emax = self.eta_max
@@ -587,6 +638,16 @@ class SpeedASMIBC(ControllerBase):
         check_inputs(_SPEED_INPUTS, (speed, desired_speed, dt, desired_accel, nominal_accel))
         return self.update(clamp_input(speed), clamp_input(desired_speed), dt,
                            clamp_input(desired_accel), clamp_input(nominal_accel))
+
+    def set_disturbance_estimate(self, value: float) -> bool:
+        """Set eta_hat (clipped to +-eta_max); see ``ControllerBase``."""
+        super().set_disturbance_estimate(value)
+        if not self.adaptive:
+            return False
+        emax = self.max_output / self.mass if self.eta_max is None else self.eta_max
+        v = float(value)
+        self._eta = emax if v > emax else (-emax if v < -emax else v)
+        return True
 
     def reset(self) -> None:
         """Reset eta_hat to 0 and the effective bound to its target."""

@@ -12,13 +12,19 @@ the barrier moves towards it at a rate limit of ``bound_rate`` (state units per 
 default 2: a 2.5 -> 1.5 rad/s domain switch takes 0.5 s). While tightening, the effective
 bound does not go below ``BOUND_FLOOR`` (1.02) times the measured |state|: it waits for the
 controller to pull the state in rather than putting the state beyond the barrier. ASMIBC
-pulls it in at once (alpha1 is saturated at 0.96 of the effective bound, below the state).
+pulls it in at once (alpha1 is saturated at 0.96 of the effective bound or less, below the
+state).
 A law that cannot (IBC or a baseline with a static error, an actuator at its limit) would
 hold the old bound for ever, so the bound still creeps down at ``BOUND_CREEP`` (0.1) times
 ``bound_rate``; if it then passes the state, the soft-constraint fallback pushes the state
 in. The target is reached in at most (b_old - b_new) / (0.1 bound_rate), 5 s for
 2.5 -> 1.5 at the default rate. Loosening is rate limited as well (the barrier gain K
 changes smoothly both ways).
+
+The constants of the caps per control period that ASMIBC and IBC apply (``STEP_RATE_GAIN``,
+``STEP_ADAPT_GAIN``, ``MARGIN_RATE``, ``MARGIN_MAX``, ``SOFT_STEP_GAIN``) live here too; the
+law is described in ``cdr_control.control.asmibc``, the study behind the numbers in
+``docs/delay.md``.
 """
 
 import math
@@ -249,6 +255,36 @@ class ControllerBase:
                 nb = target
         self._bound = nb
         return nb
+
+    def set_disturbance_estimate(self, value: float) -> bool:
+        """
+        Set the adaptive estimate eta_hat, e.g. to a domain's prior at a terrain switch.
+
+        The paper's disturbances change sign at the shore (yaw +5 -> -5 rad/s^2, 12 rad/s^2
+        as the 0.108 kg m^2 model sees it): a sampled, delayed loop that has to learn that
+        jump overshoots its rate bound (docs/delay.md). A caller that knows the new
+        domain's estimate (its last value there, or a configured prior) can start from it.
+
+        Parameters
+        ----------
+        value : float
+            The new eta_hat, in units of the state's rate (rad/s^2, m/s^2); clipped to
+            +-eta_max (default: the actuator authority).
+
+        Returns
+        -------
+        bool
+            True if set; False for a law without an adaptive estimate (IBC, SMC, PID,
+            'asmibc_no_adapt'), which is left unchanged.
+
+        Raises
+        ------
+        ValueError
+            If ``value`` is not a finite number.
+
+        """
+        check_inputs(('value',), (value,))
+        return False
 
     def reset(self) -> None:
         """Reset the integrating / adaptive states; the bound jumps to its target."""

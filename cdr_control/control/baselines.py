@@ -7,7 +7,8 @@ The baselines the paper compares ASMIBC with: IBC, SMC and PID (math.md 5.1, 5.4
       u = (1/g) [-k1 z2 - f - z1/K + l1 alpha1'/K]      (speed: F = m(-k_u1 e_u - f + l_u u_d'/K))
 
   It is ASMIBC with k3 = 0 and no adaptation, so it subclasses the ASMIBC classes (one law,
-  one implementation), keeping their guards (clip, alpha1 saturation, soft fallback).
+  one implementation), keeping their guards (clip, alpha1 saturation, soft fallback) and
+  their caps per control period (docs/delay.md).
 * SMC, second order: s = (x2 - y_d') + c z1,
   ``u = (1/g)(-f + y_d'' - c (x2 - y_d') - lam s - k_s sat(s/phi))``;
   speed: ``F = m(-f + u_d' - lam e - k_s sat(e/phi))``.
@@ -15,10 +16,12 @@ The baselines the paper compares ASMIBC with: IBC, SMC and PID (math.md 5.1, 5.4
   speed (PI, D optional): ``F = m(-f + u_d' - k_p e - k_i int e - k_d e_f')`` with e_f' a
   dirty derivative (time constant 20 ms).
 
-SMC and PID know nothing of the bound: they only report it (``bound_margin``,
-``bound_violated``) so that the reproduction can show how they fare. The PID integral has
-the same anti-windup as eta_hat: conditional integration against the saturation and
-|k_i int| <= g max_input (the integral alone can never ask for more than the actuator has).
+SMC and PID are the paper's baselines as written, in continuous time: they have no caps per
+control period (``cdr_sim.delay_study`` shows what that costs at 40 Hz). They know nothing
+of the bound: they only report it (``bound_margin``, ``bound_violated``) so that the
+reproduction can show how they fare. The PID integral has the same anti-windup as eta_hat:
+conditional integration against the saturation and |k_i int| <= g max_input (the integral
+alone can never ask for more than the actuator has).
 ``disturbance_estimate`` of the PID is k_i int z1, the integral's estimate of eta.
 """
 
@@ -63,7 +66,10 @@ class SecondOrderIBC(SecondOrderASMIBC):
     alpha_margin : float
         Free fraction of the bound above the saturation of alpha1, in (0, 1).
     period_caps : bool
-        Cap k1 and the margin per control period (see ``SecondOrderASMIBC``).
+        Cap k1, k_soft and the margin of alpha1 per control period (see
+        ``SecondOrderASMIBC``).
+    latency : float
+        Transport delay [s] beyond about one control period; adds to dt in the caps.
     law : str
         The name reported in the diagnostics.
 
@@ -103,6 +109,10 @@ class SpeedIBC(SpeedASMIBC):
         Rate limit of the effective bound after ``set_bound``.
     soft_constraint : bool
         Use the soft-constraint fallback beyond the bound.
+    period_caps : bool
+        Cap k1 and k_soft per control period (see ``cdr_control.control.asmibc``).
+    latency : float
+        Transport delay [s] beyond about one control period; adds to dt in the caps.
     law : str
         The name reported in the diagnostics.
 
