@@ -21,33 +21,41 @@ Scenarios (``SCENARIOS``):
   12.5 N m; water +1 then -1 rad, d ~ N(-5, 1), bound 1.5 rad/s, true m3 = 0.158 kg m^2 vs
   the assumed 0.108, and the **water drive limit 7.5 N m**). The water plant is the paper's
   view (``water_parameters(damping=False)``: the drag is in d), the harder case.
+* ``yaw_steps_ground``, ``yaw_steps_water``: a stress test, ``STEP_SETPOINTS`` every 5 s
+  (steps of 0.5 to 3 rad, the large ones in the direction the disturbance pushes).
 * ``speed``: the paper's speed test (2 m/s on the ground, 1 m/s on water from 15 s,
   d ~ N(-0.5, 0.1) / N(-3, 0.5) m/s^2, true m1 7.5 kg on water, bound 2.5 m/s), with the rated
   25 N in both domains (the paper's -3 m/s^2 needs 22.5 N at 7.5 kg, more than the paddles'
   15 N: the paper assumes an adequate drive, as ``closed_loop.run_control`` does).
-* ``cross_domain``: heading tracking from FLOS (``cdr_sim.scenarios.cross_domain``: ground,
-  across the shore, 90-degree turns on the lake and back, the paper's disturbances and a
-  cross current) through :class:`cdr_control.pipeline.OnboardPipeline`, both loops sampled and
-  delayed together, on the full 3-DOF model with the domain's drive limits.
+* ``turn_ground``, ``turn_water`` (``turn``): heading tracking from FLOS on two 90-degree
+  turns, and ``cross_domain`` (``cdr_sim.scenarios.cross_domain``: ground, across the shore,
+  turns on the lake and back, the paper's disturbances and a cross current), through
+  :class:`cdr_control.pipeline.OnboardPipeline` (guidance and both loops sampled, both
+  commands delayed) on the full 3-DOF model with the domain's drive limits.
 
 Metrics per law and setting (``cdr_sim.metrics``): max |state| / bound (yaw rate or speed),
 max |command| / limit, the fraction of control steps at the limit, the settling time (the
 longest over the set-point phases; band 0.05 rad or 0.1 m/s, 2.5 % and 5 % of the
 2 rad heading and 2 m/s speed steps, counted from the phase start,
 ``None`` when not settled before the next phase) and the steady error (mean |error| over the
-last 2 s of each phase, the largest). For the mission: max |r| / bound against the effective
-(smoothly followed) bound, torque and thrust saturation, the mean and largest |y_e| and
-whether the mission was completed.
+last 2 s of each phase, the largest). For a mission: max |r| / bound against the effective
+(smoothly followed) bound, torque saturation, the completion time (in the settling column)
+and the mean |y_e| (in the steady-error column).
 
 Command line::
 
-    python -m cdr_sim.delay_study                        # ASMIBC, every rate and delay
-    python -m cdr_sim.delay_study --laws asmibc ibc smc pid --rates 40 --delays 0 40
-    python -m cdr_sim.delay_study --gains paper          # the 1 kHz defaults (before)
-    python -m cdr_sim.delay_study --markdown --json out.json
+    python -m cdr_sim.delay_study                        # ASMIBC, every scenario, rate, delay
+    python -m cdr_sim.delay_study --gains compare --markdown   # before -> after tables
+    python -m cdr_sim.delay_study --laws asmibc ibc smc pid --rates 1000 40 --delays 0 40
+    python -m cdr_sim.delay_study --latency --rates 100 --delays 40   # latency = delay - dt
+    python -m cdr_sim.delay_study --scenarios turn_water --guidance-params \
+        '{"observer_gain": 0.25, "l1": 1.0, "l2": 1.0}'
 
-``--gains paper`` runs the gains the laws had before this study (``PAPER_GAINS``: tuned at
-1 kHz without delay); the default runs ``cdr_control.control.default_gains``.
+``--gains paper`` runs the laws as they were before this study (``PAPER_GAINS``: the same
+gains, applied as at 1 kHz at every rate); the default runs the current defaults
+(``cdr_control.control.default_gains``, with the gains capped per control period: see
+``cdr_control.control.asmibc`` and ``docs/delay.md``). ``--latency`` tells ASMIBC / IBC the
+delay beyond one period.
 """
 
 import argparse
@@ -609,7 +617,7 @@ def format_table(rows: Sequence[Mapping], markdown: bool = False) -> str:
         The table, one line per row, with a header.
 
     """
-    head = ['scenario', 'law', 'gains', 'Hz', 'delay ms', 'max|x|/bound', 'max|cmd|/lim',
+    head = ['scenario', 'law', 'gains', 'Hz', 'delay ms', 'max x/bound', 'max cmd/lim',
             'sat', 'settle s', 'steady err', 'viol']
     lines = []
     for r in rows:

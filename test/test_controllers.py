@@ -227,9 +227,9 @@ def test_yaw_gains_are_capped_per_control_period():
     fast = make_yaw_controller('asmibc', inertia=0.108, yaw_rate_bound=2.5, max_torque=1e3)
     slow = make_yaw_controller('asmibc', inertia=0.108, yaw_rate_bound=2.5, max_torque=1e3,
                                period_caps=False)
+    args = (psi, r, psi_d, psi_d_dot, DT)
     for _ in range(5):
-        assert fast.update(psi, r, psi_d, psi_d_dot, DT) == slow.update(psi, r, psi_d,
-                                                                       psi_d_dot, DT)
+        assert fast.update(*args) == slow.update(*args)
     assert fast.disturbance_estimate == slow.disturbance_estimate
 
 
