@@ -133,9 +133,9 @@ class SecondOrderASMIBC(ControllerBase):
         Use the soft-constraint fallback beyond the bound (else only the clipped law).
     alpha_margin : float
         Fraction of the bound kept free between the saturation of alpha1 and the bound:
-        |alpha1| <= (1 - alpha_margin) x_bar, in (0, 1). 0.04 (the class default) is the
-        paper-scenario value; the yaw default of ``default_gains`` is larger, sized for a
-        sampled, delayed loop (``docs/delay.md``).
+        |alpha1| <= (1 - alpha_margin) x_bar, in (0, 1). 0.04 (the default) is the
+        paper-scenario value; at coarse sampling the period caps widen it (module
+        docstring).
     alpha_hold : float or None
         While the period caps limit k1 and k3, hold eta_hat for up to this long [s] while
         alpha1 is saturated and the state is still short of it (z2 of the opposite sign to
@@ -159,8 +159,8 @@ class SecondOrderASMIBC(ControllerBase):
 
     __slots__ = ('input_gain', 'k0', 'k1', 'k3', 'k_h', 'gamma', 'eta_max', 'k_soft',
                  'adaptive', 'wrap_angle', 'soft_constraint', 'alpha_hold', 'period_caps',
-                 'latency', '_inv_g',
-                 '_inv_kh', '_z2', '_alpha', '_alpha_fraction', '_alpha_sat', '_held')
+                 'latency', '_inv_g', '_inv_kh', '_z2', '_alpha', '_alpha_fraction',
+                 '_alpha_sat', '_held')
 
     def __init__(self, input_gain: float = 1.0, state_bound: float = 2.0,
                  max_input: float = 20.0, *, k0: float = 1.0, k1: float = 10.0,
@@ -415,8 +415,9 @@ class SecondOrderASMIBC(ControllerBase):
         -------
         dict
             The common keys plus ``rate_error`` (z2), ``virtual_control`` (alpha1, r_d in
-            the yaw loop), ``virtual_control_saturated`` (alpha1 at +-(1 - alpha_margin)
-            x_bar) and ``barrier_gain`` (K at the clipped state).
+            the yaw loop), ``virtual_control_saturated`` (alpha1 at its saturation, the
+            0.96 x_bar of ``alpha_margin`` or less at coarse sampling) and ``barrier_gain``
+            (K at the clipped state).
 
         """
         out = super().diagnostics()
