@@ -198,11 +198,13 @@ class TerrainManagerNode(Node):
             0.05, self._on_service_tick, clock=Clock(clock_type=ClockType.STEADY_TIME),
             autostart=False)
         # A target that starts again (a new process) has lost the domain parameters: the
-        # graph is checked once a second for a new instance of each target (a new endpoint of
-        # its /parameter_events publisher) and the mode's parameters are set on it again.
+        # graph is checked five times a second (a local query, no traffic) for a new instance
+        # of each target (a new endpoint of its /parameter_events publisher) and the mode's
+        # parameters are set on it again: a restarted controller commands with the other
+        # domain's bound and limit until then.
         self._instances: Dict[str, set] = {t: set() for t in values['target_nodes']}
         self._graph_timer = self.create_timer(
-            1.0, self._check_restarts, clock=Clock(clock_type=ClockType.STEADY_TIME))
+            0.2, self._check_restarts, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.diagnostics = common.DiagnosticsPublisher(self, self._status)
         self._publish_mode()
         self.get_logger().info(
