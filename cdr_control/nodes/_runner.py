@@ -13,6 +13,10 @@ class StartupError(Exception):
     """A node could not start (an invalid parameter, say); the message is one line."""
 
 
+def _ignore_unraisable(unraisable) -> None:
+    """Drop "Exception ignored in ..." reports of objects collected after a signal stop."""
+
+
 def run_node(factory: Callable[[], Node], args: Optional[List[str]] = None) -> int:
     """
     Init rclpy, build the node, spin until SIGINT / SIGTERM, clean up, return an exit code.
@@ -48,6 +52,9 @@ def run_node(factory: Callable[[], Node], args: Optional[List[str]] = None) -> i
     except Exception:
         if rclpy.ok():
             raise
+        # The half-built executor or node is collected later and its __del__ can only
+        # complain about the context the signal took away: keep the stop quiet.
+        sys.unraisablehook = _ignore_unraisable
         # Stopped by SIGINT / SIGTERM during construction: a clean stop.
     finally:
         if node is not None:
