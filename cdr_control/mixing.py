@@ -45,8 +45,10 @@ finite input and raises ``ValueError`` on non-finite input: no NaN ever leaves t
 """
 
 from dataclasses import asdict, dataclass
-import math
 from typing import Mapping, Tuple
+
+from cdr_control.validation import finite_number as _finite
+from cdr_control.validation import positive_number as _positive
 
 #: Rated (continuous) output torque of a DJI M2006 P36 [N m] (DJI specification).
 M2006_RATED_TORQUE = 1.0
@@ -61,24 +63,6 @@ WHEEL_RADIUS = 0.08
 AXLE_LENGTH = 0.5
 #: Propulsive (force) efficiency of the wheel-paddles on water (our choice; see the docstring).
 WATER_EFFICIENCY = 0.6
-
-
-def _finite(name: str, value) -> float:
-    """Return ``value`` as a float, or raise ValueError naming it when it is not finite."""
-    try:
-        f = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f'{name} must be a finite number, got {value!r}') from None
-    if not math.isfinite(f):
-        raise ValueError(f'{name} must be finite, got {value!r}')
-    return f
-
-
-def _positive(name: str, value) -> float:
-    f = _finite(name, value)
-    if not f > 0.0:
-        raise ValueError(f'{name} must be > 0, got {value!r}')
-    return f
 
 
 def wheel_torques(thrust: float, torque: float, wheel_radius: float = WHEEL_RADIUS,

@@ -31,6 +31,8 @@ import math
 import random
 from typing import Iterable, Mapping, Optional, Tuple, Union
 
+from cdr_control.validation import finite_number as _finite
+
 #: Time tolerance [s] for "has this instant been reached": absorbs float rounding of t.
 TIME_EPS = 1e-9
 INF = math.inf
@@ -49,18 +51,6 @@ PAPER_STD = {
 PAPER_PERIOD = 0.01
 
 DOMAINS = ('ground', 'water')
-
-
-def _finite(name: str, value) -> float:
-    if isinstance(value, bool):
-        raise ValueError(f'{name} must be a finite number, got {value!r}')
-    try:
-        f = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f'{name} must be a finite number, got {value!r}') from None
-    if not math.isfinite(f):
-        raise ValueError(f'{name} must be finite, got {value!r}')
-    return f
 
 
 def _time(name: str, value) -> float:

@@ -37,6 +37,8 @@ from dataclasses import dataclass, field, fields, replace
 import math
 from typing import Dict, Mapping, Optional, Tuple
 
+from cdr_control.validation import finite_number as _finite
+from cdr_control.validation import positive_number as _positive
 from cdr_sim import disturbances as dist
 import yaml
 
@@ -52,25 +54,6 @@ DOMAINS = ('ground', 'water')
 CASE1_IDEAL_HEADING = math.pi / 4.0
 #: The compensated heading after the drift: pi/4 + atan(0.5 / 2) [rad] (paper: 1.031).
 CASE1_DRIFT_HEADING = math.pi / 4.0 + math.atan2(0.5, 2.0)
-
-
-def _finite(name: str, value) -> float:
-    if isinstance(value, bool):
-        raise ValueError(f'{name} must be a finite number, got {value!r}')
-    try:
-        f = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f'{name} must be a finite number, got {value!r}') from None
-    if not math.isfinite(f):
-        raise ValueError(f'{name} must be finite, got {value!r}')
-    return f
-
-
-def _positive(name: str, value) -> float:
-    f = _finite(name, value)
-    if not f > 0.0:
-        raise ValueError(f'{name} must be > 0, got {value!r}')
-    return f
 
 
 def _points(name: str, points, minimum: int = 1) -> Tuple[Tuple[float, float], ...]:
