@@ -2,7 +2,7 @@
 """
 Soak: the cross-domain mission again and again on the same node processes, for a sim time.
 
-``python -m cdr_sim.soak --duration 3600 --real-time-factor 3`` (``scripts/soak.sh`` is the
+``python -m cdr_sim.soak --duration 3600 [--real-time-factor 1]`` (``scripts/soak.sh`` is the
 wrapper) starts the sim-in-the-loop graph once (``cdr_sim.run_mission``: the same processes,
 recording and report), sends the mission, and when the guidance reports it done sends it
 again (the cross-domain round trip ends where it starts), until the sim time is up. Every
@@ -464,8 +464,10 @@ def build_parser():
                     'non-finite values, and the memory and CPU of each node over time.')
     p.add_argument('--duration', type=float, default=3600.0,
                    help='sim seconds of soak (default 3600)')
-    p.add_argument('--real-time-factor', type=float, default=3.0,
-                   help='sim seconds per wall second (default 3)')
+    p.add_argument('--real-time-factor', type=float, default=1.0,
+                   help='sim seconds per wall second (default 1: on two cores the six Python '
+                        'processes leave no room for more without the loop delay crossing '
+                        'the yaw-rate bound; see docs/faults.md)')
     p.add_argument('--scenario', default='cross_domain', help='the mission (default '
                    'cross_domain; it should end where it starts)')
     p.add_argument('--sample-period', type=float, default=5.0,
