@@ -96,6 +96,21 @@ _SECOND_ORDER_INPUTS = ('x1', 'x2', 'y_d', 'y_d_dot', 'dt', 'y_d_ddot', 'nominal
 _SPEED_INPUTS = ('speed', 'desired_speed', 'dt', 'desired_accel', 'nominal_accel')
 
 
+def guarded_second_order(controller, x1, x2, y_d, y_d_dot, dt, y_d_ddot, nominal_accel) -> float:
+    """Refuse non-finite inputs; clamp huge finite ones and run a second-order law's update."""
+    check_inputs(_SECOND_ORDER_INPUTS, (x1, x2, y_d, y_d_dot, dt, y_d_ddot, nominal_accel))
+    return controller.update(clamp_input(x1), clamp_input(x2), clamp_input(y_d),
+                             clamp_input(y_d_dot), dt, clamp_input(y_d_ddot),
+                             clamp_input(nominal_accel))
+
+
+def guarded_speed(controller, speed, desired_speed, dt, desired_accel, nominal_accel) -> float:
+    """Refuse non-finite inputs; clamp huge finite ones and run a speed law's update."""
+    check_inputs(_SPEED_INPUTS, (speed, desired_speed, dt, desired_accel, nominal_accel))
+    return controller.update(clamp_input(speed), clamp_input(desired_speed), dt,
+                             clamp_input(desired_accel), clamp_input(nominal_accel))
+
+
 class SecondOrderASMIBC(ControllerBase):
     """
     ASMIBC for x1' = x2, x2' = f + g u + eta with |x2| < x_bar (paper 30-35, math.md 5.2).
@@ -400,12 +415,7 @@ class SecondOrderASMIBC(ControllerBase):
     #: The second-order law under its own name (``YawInterface.update`` calls it).
     step = update
 
-    def _guarded(self, x1, x2, y_d, y_d_dot, dt, y_d_ddot, nominal_accel) -> float:
-        """Refuse non-finite inputs; clamp huge finite ones and run the law."""
-        check_inputs(_SECOND_ORDER_INPUTS, (x1, x2, y_d, y_d_dot, dt, y_d_ddot, nominal_accel))
-        return self.update(clamp_input(x1), clamp_input(x2), clamp_input(y_d),
-                           clamp_input(y_d_dot), dt, clamp_input(y_d_ddot),
-                           clamp_input(nominal_accel))
+    _guarded = guarded_second_order
 
     def diagnostics(self) -> dict:
         """
@@ -634,11 +644,7 @@ class SpeedASMIBC(ControllerBase):
         self._violated = violated
         return f
 
-    def _guarded(self, speed, desired_speed, dt, desired_accel, nominal_accel) -> float:
-        """Refuse non-finite inputs; clamp huge finite ones and run the law."""
-        check_inputs(_SPEED_INPUTS, (speed, desired_speed, dt, desired_accel, nominal_accel))
-        return self.update(clamp_input(speed), clamp_input(desired_speed), dt,
-                           clamp_input(desired_accel), clamp_input(nominal_accel))
+    _guarded = guarded_speed
 
     def set_disturbance_estimate(self, value: float) -> bool:
         """Set eta_hat (clipped to +-eta_max); see ``ControllerBase``."""

@@ -27,16 +27,14 @@ alone can never ask for more than the actuator has).
 
 import math
 
-from cdr_control.control.asmibc import SecondOrderASMIBC, SpeedASMIBC
+from cdr_control.control.asmibc import (guarded_second_order, guarded_speed, SecondOrderASMIBC,
+                                        SpeedASMIBC)
 from cdr_control.control.barrier import ALPHA_MARGIN, CLIP_FRACTION
-from cdr_control.control.base import (check_gain, check_inputs, clamp_input, ControllerBase,
+from cdr_control.control.base import (check_gain, ControllerBase,
                                       dt_error, DT_MAX, YawInterface)
 
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
-
-_SECOND_ORDER_INPUTS = ('x1', 'x2', 'y_d', 'y_d_dot', 'dt', 'y_d_ddot', 'nominal_accel')
-_SPEED_INPUTS = ('speed', 'desired_speed', 'dt', 'desired_accel', 'nominal_accel')
 
 
 class SecondOrderIBC(SecondOrderASMIBC):
@@ -265,11 +263,7 @@ class SecondOrderSMC(_Baseline):
     #: The second-order law under its own name (``YawInterface.update`` calls it).
     step = update
 
-    def _guarded(self, x1, x2, y_d, y_d_dot, dt, y_d_ddot, nominal_accel) -> float:
-        check_inputs(_SECOND_ORDER_INPUTS, (x1, x2, y_d, y_d_dot, dt, y_d_ddot, nominal_accel))
-        return self.update(clamp_input(x1), clamp_input(x2), clamp_input(y_d),
-                           clamp_input(y_d_dot), dt, clamp_input(y_d_ddot),
-                           clamp_input(nominal_accel))
+    _guarded = guarded_second_order
 
     def reset(self) -> None:
         """Reset the step values (SMC has no internal state)."""
@@ -413,11 +407,7 @@ class SecondOrderPID(_Baseline):
     #: The second-order law under its own name (``YawInterface.update`` calls it).
     step = update
 
-    def _guarded(self, x1, x2, y_d, y_d_dot, dt, y_d_ddot, nominal_accel) -> float:
-        check_inputs(_SECOND_ORDER_INPUTS, (x1, x2, y_d, y_d_dot, dt, y_d_ddot, nominal_accel))
-        return self.update(clamp_input(x1), clamp_input(x2), clamp_input(y_d),
-                           clamp_input(y_d_dot), dt, clamp_input(y_d_ddot),
-                           clamp_input(nominal_accel))
+    _guarded = guarded_second_order
 
     def reset(self) -> None:
         """Reset the integral to 0."""
@@ -538,10 +528,7 @@ class SpeedSMC(_Baseline):
         self._violated = violated
         return f
 
-    def _guarded(self, speed, desired_speed, dt, desired_accel, nominal_accel) -> float:
-        check_inputs(_SPEED_INPUTS, (speed, desired_speed, dt, desired_accel, nominal_accel))
-        return self.update(clamp_input(speed), clamp_input(desired_speed), dt,
-                           clamp_input(desired_accel), clamp_input(nominal_accel))
+    _guarded = guarded_speed
 
 
 class SpeedPID(_Baseline):
@@ -670,10 +657,7 @@ class SpeedPID(_Baseline):
         self._violated = violated
         return f
 
-    def _guarded(self, speed, desired_speed, dt, desired_accel, nominal_accel) -> float:
-        check_inputs(_SPEED_INPUTS, (speed, desired_speed, dt, desired_accel, nominal_accel))
-        return self.update(clamp_input(speed), clamp_input(desired_speed), dt,
-                           clamp_input(desired_accel), clamp_input(nominal_accel))
+    _guarded = guarded_speed
 
     def reset(self) -> None:
         """Reset the integral and the derivative filter."""
