@@ -39,7 +39,16 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 
 DT = 0.001
-DOMAIN_ID = 26
+#: DDS domains of this test in order of preference: the first no participant on this
+#: machine uses (another copy of the suite running, say).
+DOMAIN_IDS = (26, 25, 15)
+
+
+def _domain_id():
+    from cdr_sim import run_mission
+    return next((d for d in DOMAIN_IDS if not run_mission.domain_in_use(d)), DOMAIN_IDS[0])
+
+
 #: Laws with the soft-constraint fallback (the others only flag the violation).
 SOFT = ('asmibc', 'asmibc_no_adapt', 'ibc')
 YAW = {'inertia': 0.108, 'bound': 2.5, 'limit': 12.5, 'disturbance': 5.0}
@@ -377,7 +386,7 @@ class NodeLoop:
 def loop(monkeypatch):
     monkeypatch.setenv('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     ctx = rclpy.context.Context()
-    rclpy.init(context=ctx, domain_id=DOMAIN_ID)
+    rclpy.init(context=ctx, domain_id=_domain_id())
     loops = []
 
     def make(**kw):

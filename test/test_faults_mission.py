@@ -30,7 +30,9 @@ from cdr_sim import faults, soak
 from conftest import install_lib_dir, ROOT
 import pytest
 
-DOMAIN_ID = '15'
+#: The DDS domains of these tests, in order of preference: a run takes the first one no
+#: participant on this machine uses (another copy of this suite, say), else a free one.
+DOMAIN_IDS = (15, 26, 25)
 FULL = os.environ.get('CDR_FAULTS_FULL') == '1'
 #: Over MAVLink the yaw rate is known to ride over its water bound in the turns (the speed
 #: loop at full thrust leaves the yaw loop little wheel authority; reported): up to this much.
@@ -110,6 +112,14 @@ def _exe_dir():
     return lib
 
 
+def _domain_id():
+    from cdr_sim import run_mission
+    for d in DOMAIN_IDS:
+        if not run_mission.domain_in_use(d):
+            return str(d)
+    return str(run_mission.pick_domain_id())
+
+
 def _out_dir(tmp_path, name):
     base = os.environ.get('CDR_FAULTS_OUT')
     return os.path.join(os.path.abspath(base), name) if base else str(tmp_path / name)
@@ -120,7 +130,7 @@ def _run(tmp_path, name, mission, extra, fault_texts, timeout):
     os.makedirs(os.path.dirname(out), exist_ok=True)
     scenario = faults.scenario_file(os.path.dirname(out), name, mission)
     argv = [sys.executable, '-m', 'cdr_sim.faults', 'run', '--scenario', scenario, '--out', out,
-            '--headless', '--no-plots', '--exe-dir', _exe_dir(), '--domain-id', DOMAIN_ID]
+            '--headless', '--no-plots', '--exe-dir', _exe_dir(), '--domain-id', _domain_id()]
     argv += list(extra)
     for text in fault_texts:
         argv += ['--fault', text]
@@ -199,7 +209,7 @@ def test_soak_five_minutes(tmp_path, capsys):
                PYTHONPATH=os.pathsep.join([ROOT, os.environ.get('PYTHONPATH', '')]))
     proc = subprocess.run([sys.executable, '-m', 'cdr_sim.soak', '--duration', '300',
                            '--real-time-factor', '1', '--out', out, '--headless',
-                           '--exe-dir', _exe_dir(), '--domain-id', DOMAIN_ID],
+                           '--exe-dir', _exe_dir(), '--domain-id', _domain_id()],
                           cwd=ROOT, env=env, capture_output=True, text=True, timeout=1200)
     with open(os.path.join(out, 'soak.json'), encoding='utf-8') as f:
         report = json.load(f)

@@ -48,7 +48,16 @@ from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import String
 
-DOMAIN_ID = 25
+#: DDS domains of this test in order of preference: the first no participant on this
+#: machine uses (another copy of the suite running, say).
+DOMAIN_IDS = (25, 26, 15)
+
+
+def _domain_id():
+    from cdr_sim import run_mission
+    return next((d for d in DOMAIN_IDS if not run_mission.domain_in_use(d)), DOMAIN_IDS[0])
+
+
 LAKE = '[[25.0, -20.0], [80.0, -20.0], [80.0, 40.0], [25.0, 40.0]]'
 GROUND = os.path.join(ROOT, 'config', 'ground.yaml')
 WATER = os.path.join(ROOT, 'config', 'water.yaml')
@@ -361,7 +370,7 @@ class Harness:
 @pytest.fixture(scope='module')
 def harness():
     ctx = rclpy.context.Context()
-    rclpy.init(context=ctx, domain_id=DOMAIN_ID)
+    rclpy.init(context=ctx, domain_id=_domain_id())
     h = Harness(ctx)
     # Let the graph come up: the terrain manager's first application, the probe's matches.
     for _ in range(20):
