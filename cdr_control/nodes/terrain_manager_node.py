@@ -179,6 +179,7 @@ class TerrainManagerNode(Node):
         self._eta_ns: Optional[int] = None
         self._request: Optional[str] = None
         self.mode = self.estimator.mode
+        self._evidence_seen = False
         # Per target node: {'status', 'detail', 'mode'} of the last application.
         self.apply_report: Dict[str, Dict[str, str]] = {}
         self.applied_mode: Optional[str] = None
@@ -307,6 +308,25 @@ class TerrainManagerNode(Node):
             now_ns * 1e-9, position=self._position if odom_ok else None, request=request,
             disturbance=self._eta if eta_ok else None,
             speed=self._speed if odom_ok else None)
+        if odom_ok and not self._evidence_seen:
+            # The first evidence after a (re)start decides at once: initial_mode was a guess,
+            # and a terrain manager restarted on the water must not hold the ground section
+            # on every node for a dwell time.
+            self._evidence_seen = True
+            candidate = self.estimator.candidate
+            if mode == self.mode and candidate in terrain.DOMAINS and candidate != mode \
+                    and self.estimator.switch_count == 0:
+                values = self.params.values
+                estimator = terrain.TerrainEstimator(
+                    estimator_config(values),
+                    terrain.TerrainMap.from_strings(values['water_polygons']), candidate)
+                estimator.request = self.estimator.request
+                estimator.update(now_ns * 1e-9, position=self._position, request=None,
+                                 disturbance=self._eta if eta_ok else None, speed=self._speed)
+                estimator.switch_count = 1          # the switch from initial_mode
+                estimator.last_switch_time = now_ns * 1e-9
+                self.estimator = estimator
+                mode = estimator.mode
         if mode != self.mode:
             previous, self.mode = self.mode, mode
             self.get_logger().info(f'terrain mode {previous} -> {mode}: '
