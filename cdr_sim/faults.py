@@ -1117,8 +1117,10 @@ def _fault_checks(run, fault, events, relay, defaults, t, su, sr, keep):
         if ok:
             t_new = restart['t_resume']
             figures['clock_step'] = t_new - kill['sim_time']
-            start = kill['t']
-            end = start
+            # Backward, the times from t_new to the kill are lived twice: the window covers
+            # them (the recording's times are not monotonic there).
+            start = min(kill['t'], t_new - t0)
+            end = kill['t']
             ost = _stamps(run.odom)
             checks['odometry_back'] = _check(np.count_nonzero(ost >= t_new - 1e-6) > 10,
                                              int(np.count_nonzero(ost >= t_new - 1e-6)), 10,
@@ -1300,8 +1302,8 @@ SUITES = {
         ('kill_guidance_terrain', 'cross_domain', [], ['kill:guidance@5+2',
                                                        'kill:terrain_manager@25+2']),
         ('plant_restart', 'cross_domain', [], ['kill:plant@10+2', 'kill:plant@30+5']),
-        ('clock_jumps', 'cross_domain', [], ['clock_jump@5,jump=2', 'clock_jump@12,jump=-2',
-                                             'clock_jump@25,jump=5']),
+        ('clock_jumps', 'cross_domain', ['--duration', '120'], [
+            'clock_jump@5,jump=2', 'clock_jump@12,jump=-2', 'clock_jump@25,jump=5']),
         ('shore_flap', SHORE_MISSION, [], ['flap@3+4,period=0.2']),
         ('fc_restart', PROCESS_MISSION, ['--mavlink'], ['kill:fake_fc@4+2',
                                                         'kill:fake_fc@16+5']),
