@@ -36,6 +36,7 @@ import subprocess
 import sys
 import time
 
+from cdr_control.terrain import default_config_file
 import psutil
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -160,7 +161,7 @@ def run(args):
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
 
-    params = [os.path.join(ROOT, 'config', 'ground.yaml')] + list(args.params_file or [])
+    params = [default_config_file('ground.yaml')] + list(args.params_file or [])
     lib_dir = None if args.from_source else find_lib_dir(args.lib_dir)
     if lib_dir is None and not args.from_source:
         print('error: installed executables not found (source install/setup.bash, pass '

@@ -124,6 +124,12 @@ def test_bridge_node_with_the_fake_fc(ros):
         q = o.pose.pose.orientation
         # About +0.6 rad in 1 s (r' = 0.01 x 12.5 / 0.108 rad/s^2): turned left, not wrapped.
         assert 0.05 < ssa(quaternion_to_yaw(q.x, q.y, q.z, q.w) - yaw0) < 2.5
+        # The armed flag comes from the FC's 1 Hz HEARTBEAT: wait for the first one after
+        # the arm (up to 3 heartbeat periods on a loaded machine).
+        def link_says_armed():
+            st = status_of(diags, 'mavlink_bridge: link')
+            return st is not None and values(st).get('armed') == 'true'
+        spin_until(executor, link_says_armed, 3.0)
         st = status_of(diags, 'mavlink_bridge: link')
         assert st is not None and st.level in (DiagnosticStatus.OK, DiagnosticStatus.WARN)
         assert values(st)['state'] == 'up' and values(st)['armed'] == 'true'

@@ -1,6 +1,8 @@
 """The ``main()`` shape every executable of the package shares (ros2/demos style)."""
 
+import signal
 import sys
+import time
 from typing import Callable, List, Optional
 
 import rclpy
@@ -11,6 +13,53 @@ import yaml
 
 class StartupError(Exception):
     """A node could not start (an invalid parameter, say); the message is one line."""
+
+
+STOP_SIGNALS = frozenset((signal.SIGINT, signal.SIGTERM))
+"""The signals that stop a node."""
+
+_stop_signals_held = False
+
+
+def hold_stop_signals() -> None:
+    """
+    Block SIGINT and SIGTERM until ``run_node`` has let rclpy install its handlers.
+
+    A signal that arrives in between stays pending and is then delivered to rclpy's handler:
+    a clean stop instead of the default action (a kill with the signal's status).
+    """
+    global _stop_signals_held
+    signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
+    _stop_signals_held = True
+
+
+def release_stop_signals() -> None:
+    """Unblock the signals :func:`hold_stop_signals` blocked (nothing if it was not called)."""
+    global _stop_signals_held
+    if _stop_signals_held:
+        _stop_signals_held = False
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)
+
+
+SIGNAL_STOP_GRACE = 1.0
+"""Seconds an error may precede the context shutdown of the signal that caused it."""
+
+
+def _context_outlives(grace: float) -> bool:
+    """
+    Return True when the rclpy context is still up ``grace`` seconds from now.
+
+    rclpy's SIGINT handler raises ``KeyboardInterrupt`` in the main thread at once but shuts
+    the context down from its own thread a moment later. A ``KeyboardInterrupt`` raised inside
+    a pybind11 conversion surfaces as a ``RuntimeError`` ("Unable to convert call argument")
+    while ``rclpy.ok()`` is still True: waiting briefly tells that signal stop from a fault.
+    """
+    deadline = time.monotonic() + grace
+    while rclpy.ok():
+        if time.monotonic() >= deadline:
+            return True
+        time.sleep(0.01)
+    return False
 
 
 def _ignore_unraisable(unraisable) -> None:
@@ -28,7 +77,9 @@ def run_node(factory: Callable[[], Node], args: Optional[List[str]] = None) -> i
     shuts the context down under the constructor; the error that follows is that stop, not a
     fault, and also gives exit code 0. A ``--params-file`` that cannot be read, is not YAML or
     is not a mapping (checked before ``rclpy.init``, whose own error is a traceback), and any
-    other argument rcl refuses, print one line and give exit code 2 as well.
+    other argument rcl refuses, print one line and give exit code 2 as well. Signals held by
+    :func:`hold_stop_signals` (the console-script entry points) are released after
+    ``rclpy.init``.
     """
     problem = params_file_problem(sys.argv if args is None else args)
     if problem is None:
@@ -36,12 +87,15 @@ def run_node(factory: Callable[[], Node], args: Optional[List[str]] = None) -> i
             rclpy.init(args=args)
         except Exception as exc:  # noqa: B902 - rcl refused the arguments: one line, exit 2
             problem = ' '.join(str(exc).split())
-    if problem is not None:
-        print(f'error: {problem}', file=sys.stderr)
-        return 2
     node = None
     code = 0
     try:
+        # rclpy's handlers are in place (or start-up failed): a pending signal is delivered
+        # now, inside the try.
+        release_stop_signals()
+        if problem is not None:
+            print(f'error: {problem}', file=sys.stderr)
+            return 2
         node = factory()
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -50,12 +104,12 @@ def run_node(factory: Callable[[], Node], args: Optional[List[str]] = None) -> i
         print(f'error: {exc}', file=sys.stderr)
         code = 2
     except Exception:
-        if rclpy.ok():
+        if _context_outlives(SIGNAL_STOP_GRACE):
             raise
         # The half-built executor or node is collected later and its __del__ can only
         # complain about the context the signal took away: keep the stop quiet.
         sys.unraisablehook = _ignore_unraisable
-        # Stopped by SIGINT / SIGTERM during construction: a clean stop.
+        # Stopped by SIGINT / SIGTERM during construction or a callback: a clean stop.
     finally:
         if node is not None:
             node.destroy_node()

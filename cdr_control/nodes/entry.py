@@ -4,8 +4,11 @@ Console-script entry points of the package's executables.
 Importing rclpy and the node modules takes most of a second (seconds on a loaded machine).
 A SIGINT or SIGTERM that arrives in that window would otherwise print a KeyboardInterrupt
 traceback or kill the process with the signal's status. Each entry point here first makes
-both signals a quiet ``exit 0``, imports the node module, gives the signals back to their
-defaults (rclpy installs its own handlers in ``rclpy.init``) and runs the node's ``main``.
+both signals a quiet ``exit 0``, imports the node module, then blocks both signals, gives
+their handlers back and runs the node's ``main``. ``run_node`` unblocks them once
+``rclpy.init`` has installed rclpy's own handlers, so a signal that arrives between the import
+and ``rclpy.init`` waits for those handlers (a clean stop) instead of meeting the default
+action (a kill with the signal's status).
 """
 
 import importlib
@@ -29,6 +32,9 @@ def _launch(module: str) -> None:
         # Lets a test signal the process inside the guarded window deterministically.
         print('cdr: entry point started', file=sys.stderr, flush=True)
     node_module = importlib.import_module(module)
+    # Imported by the node module already: a dictionary look-up, not a second import.
+    from cdr_control.nodes import _runner
+    _runner.hold_stop_signals()
     signal.signal(signal.SIGINT, previous_int)
     signal.signal(signal.SIGTERM, previous_term)
     node_module.main()
