@@ -126,6 +126,7 @@ def test_bridge_node_with_the_fake_fc(ros):
         assert 0.05 < ssa(quaternion_to_yaw(q.x, q.y, q.z, q.w) - yaw0) < 2.5
         # The armed flag comes from the FC's 1 Hz HEARTBEAT: wait for the first one after
         # the arm (up to 3 heartbeat periods on a loaded machine).
+
         def link_says_armed():
             st = status_of(diags, 'mavlink_bridge: link')
             return st is not None and values(st).get('armed') == 'true'

@@ -64,7 +64,7 @@ def test_signal_during_start_up_is_a_clean_stop(name, sig, ros_domain, monkeypat
 
 # run_node and its signal windows, in a child interpreter running this source tree ----------
 
-_RUNNER_CHILD = '''
+_RUNNER_CHILD = """
 import os, signal, sys
 import rclpy.node
 from cdr_control.nodes import _runner
@@ -94,7 +94,7 @@ if mode == 'held_signal':
     _runner.hold_stop_signals()
     os.kill(os.getpid(), signal.SIGTERM)
 sys.exit(_runner.run_node(Probe, args=[]))
-'''
+"""
 
 
 def _run_runner_child(mode):
