@@ -1141,7 +1141,8 @@ def _fault_checks(run, fault, events, relay, defaults, t, su, sr, keep):
                 checks[f'{topic}_resumed'] = _check(
                     after is not None and after <= limit, after, limit,
                     f'non-zero {topic} on the new clock {_fmt_s(after)} after it started '
-                    '(a backward jump stalls the timers of the nodes by about |jump|)')
+                    '(the nodes first rediscover the restarted plant; rclpy timers follow '
+                    'the jump)')
                 if after is not None:
                     # Mission time on the new clock (t0 subtracted); backward: not after start.
                     end = max(end, t_new + after - t0)

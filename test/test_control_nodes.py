@@ -481,6 +481,65 @@ def test_stale_input_gives_zero_command_and_error_then_a_clean_resume(context):
         h.close()
 
 
+@pytest.mark.parametrize('jump', [-1.0, 2.0])
+def test_a_lasting_clock_jump_keeps_the_loop_commanding(context, jump):
+    """
+    /clock moves by ``jump`` s and goes on from there (a restarted clock source).
+
+    The timers follow the jump and the watchdog judges the inputs on the new clock: the
+    controllers go on commanding (no stale period longer than one input timeout) and every
+    command is finite and within its limit.
+    """
+    s = SpeedControllerNode(context=context, parameter_overrides=SIM + overrides(
+        input_timeout=0.2))
+    y = YawRateControllerNode(context=context, parameter_overrides=SIM + overrides(
+        input_timeout=0.2))
+    h = Harness(context, s, y)
+    try:
+        h.spin(20)
+
+        def run(seconds):
+            for _ in range(int(round(seconds / 0.01))):
+                h.advance(0.01)
+                h.odom(yaw=0.2, u=1.4, r=0.1)
+                h.setpoint(yaw=0.0, speed=1.5, yaw_rate=0.0)
+                h.spin(4)
+
+        run(1.0)
+        assert h.thrust and h.thrust[-1].wrench.force.x > 1.0
+        mark_thrust, mark_torque = len(h.thrust), len(h.torque)
+        h.t_ns += int(jump * 1e9)
+        t_new = h.t_ns
+        run(1.0)
+        h.spin(40)
+
+        def on_new_clock(msgs):
+            # Commands of the old clock may still arrive after the mark: the new clock's
+            # begin where the stamps step by the jump.
+            stamps = [stamp_ns(m) for m in msgs]
+            first = next(i for i in range(1, len(stamps))
+                         if (stamps[i] - stamps[i - 1]) * jump > 0.5e9 * abs(jump))
+            return msgs[first:]
+
+        thrust = on_new_clock(h.thrust[mark_thrust - 1:])
+        torque = on_new_clock(h.torque[mark_torque - 1:])
+        assert all(stamp_ns(m) >= t_new for m in thrust + torque)
+        for msgs, axis in ((thrust, 'force'), (torque, 'torque')):
+            values = [getattr(m.wrench, axis).x if axis == 'force' else m.wrench.torque.z
+                      for m in msgs]
+            nonzero = [m for m, v in zip(msgs, values) if v != 0.0]
+            assert nonzero, f'no {axis} command on the new clock'
+            # Any zero spell (a stale verdict on the jump) is shorter than one input timeout.
+            assert (stamp_ns(nonzero[0]) - t_new) * 1e-9 <= 0.2 + 0.1, axis
+            assert len(nonzero) >= 0.9 * len(values), (axis, values)
+            assert all(math.isfinite(v) for v in values)
+        assert max(abs(m.wrench.force.x) for m in thrust) <= s.controller.max_output
+        assert max(abs(m.wrench.torque.z) for m in torque) <= y.controller.max_output
+        assert not s._stale and not y._stale
+    finally:
+        h.close()
+
+
 # --------------------------------------------------------------------------------------------
 # The closed loop: guidance + both controllers + a plant, on a simulated clock
 
