@@ -461,3 +461,49 @@ def test_out_folder_of_an_earlier_run_is_refused(tmp_path):
     assert proc.returncode == 2
     assert 'already holds a run' in proc.stderr
     assert sorted(p.name for p in old.iterdir()) == ['run.json']
+
+
+FAKE_ROS2 = """\
+#!/bin/sh
+# A stand-in for the ros2 CLI of a real Jazzy install: logs the call, runs `ros2 run`.
+echo "$*" >> "$CDR_FAKE_ROS2_LOG"
+[ "$1" = run ] && [ "$2" = cdr_control ] || { echo "fake ros2: $*" >&2; exit 1; }
+exe=$3
+shift 3
+exec "$CDR_FAKE_ROS2_LIB/$exe" "$@"
+"""
+
+
+def test_sim_script_starts_the_nodes_with_ros2_run_where_ros2_exists(tmp_path):
+    lib = _installed()
+    bin_dir = tmp_path / 'bin'
+    bin_dir.mkdir()
+    ros2 = bin_dir / 'ros2'
+    ros2.write_text(FAKE_ROS2)
+    ros2.chmod(0o755)
+    log = tmp_path / 'ros2.log'
+    env = _script_env(tmp_path)
+    env.pop('CDR_LIBEXEC', None)        # nothing forced: the script must pick `ros2 run`
+    env['PATH'] = f'{bin_dir}{os.pathsep}{env["PATH"]}'
+    env['CDR_FAKE_ROS2_LOG'] = str(log)
+    env['CDR_FAKE_ROS2_LIB'] = lib
+    scenario = tmp_path / 'ci_short.yaml'
+    scenario.write_text(SHORT_MISSION)
+    out = tmp_path / 'run'
+    proc = subprocess.run([SIM, '--scenario', str(scenario), '--headless', '--duration', '6',
+                           '--no-plots', '--out', str(out)], cwd=ROOT, env=env,
+                          capture_output=True, text=True, timeout=120)
+    # A 6 s time-out of a longer mission: exit 1 (time-out), not 2 or 3 (options, nodes).
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    assert 'ros2 run' in proc.stderr, proc.stderr     # the run-folder line names it
+    calls = log.read_text().splitlines()
+    started = sorted(c.split()[2] for c in calls)
+    assert started == sorted(run_mission.NODES), calls
+    for call in calls:
+        assert call.startswith('run cdr_control ') and '--ros-args' in call, call
+        assert '--params-file' in call, call
+    summary = json.loads((out / 'summary.json').read_text())
+    assert summary['outcome'] == 'timeout' and summary['odom_samples'] > 100
+    assert summary['commands']['thrust']['n'] > 100
+    for name, node in summary['nodes'].items():
+        assert node == {'exit': 0, 'stopped_by': 'SIGINT'}, name
