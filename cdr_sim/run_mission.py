@@ -893,6 +893,10 @@ class MissionRun:
 # Configuration
 
 
+MAVLINK_TIMEOUT_FACTOR = 4.0 / 3.0
+"""The time-out of a route through the MAVLink bridge, relative to the scenario's duration."""
+
+
 def _config_dir():
     """Return the config folder: the source tree's, else the installed share folder."""
     here = os.path.join(ROOT, 'config')
@@ -995,6 +999,11 @@ class RunConfig:
         windows = getattr(mission, 'windows', ())
         self.fixed_time = bool(windows) and abs(
             max(w[1] for w in windows) - mission.duration) < 1e-6
+        if self.mavlink and args.duration is None and not self.fixed_time:
+            # Through the bridge the loop runs on 40 Hz telemetry and the wall clock: the
+            # default mission took 78 s in-process and through the nodes, 89 s through the
+            # bridge on a loaded machine (its limit was 90 s).
+            self.duration *= MAVLINK_TIMEOUT_FACTOR
         self.config_dir = _config_dir()
         if args.domain_id is not None:
             self.domain_id = int(args.domain_id)
@@ -1250,7 +1259,8 @@ def build_parser():
     p.add_argument('--yaw-law', choices=('asmibc', 'asmibc_no_adapt', 'ibc', 'smc', 'pid'),
                    help='yaw-rate controller law (default: the params file, asmibc)')
     p.add_argument('--duration', type=float,
-                   help='time-out of the mission in sim seconds (default: the scenario duration)')
+                   help='time-out of the mission in sim seconds (default: the scenario '
+                   'duration; 4/3 of it with --mavlink)')
     p.add_argument('--real-time-factor', type=float, default=1.0,
                    help='sim seconds per wall second of the plant /clock (default 1)')
     p.add_argument('--seed', type=int, help='seed of the random disturbances')

@@ -507,3 +507,20 @@ def test_sim_script_starts_the_nodes_with_ros2_run_where_ros2_exists(tmp_path):
     assert summary['commands']['thrust']['n'] > 100
     for name, node in summary['nodes'].items():
         assert node == {'exit': 0, 'stopped_by': 'SIGINT'}, name
+
+
+def test_mavlink_route_gets_a_longer_default_time_out(tmp_path):
+    lib = _installed()
+    parser = run_mission.build_parser()
+    base = ['--exe-dir', lib, '--domain-id', str(DOMAIN)]
+    plain = run_mission.build_config(parser.parse_args(base + ['--out', str(tmp_path / 'a')]))
+    bridge = run_mission.build_config(parser.parse_args(
+        base + ['--mavlink', '--out', str(tmp_path / 'b')]))
+    given = run_mission.build_config(parser.parse_args(
+        base + ['--mavlink', '--duration', '50', '--out', str(tmp_path / 'c')]))
+    case1 = run_mission.build_config(parser.parse_args(
+        base + ['--mavlink', '--scenario', 'case1', '--out', str(tmp_path / 'd')]))
+    assert plain.duration == 90.0
+    assert bridge.duration == pytest.approx(120.0)
+    assert given.duration == 50.0           # an explicit --duration is kept
+    assert case1.duration == 28.0           # a fixed-span paper case ends at its duration
