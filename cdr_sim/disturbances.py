@@ -137,17 +137,71 @@ class StepDisturbance(Disturbance):
         return f'StepDisturbance({self.time!r}, {self.step_value!r}, before={self.before!r})'
 
 
+#: Draws a ``RandomDisturbance`` makes at a time (even: the Gaussian draws come in pairs).
+DRAW_BLOCK = 64
+_TWO_PI = 2.0 * math.pi
+
+
+def _gauss_block_exact(rng: random.Random, mean: float, std: float, n: int) -> list:
+    """
+    Return the next ``n`` (even) values of ``rng.gauss(mean, std)``, computed inline.
+
+    The same arithmetic as CPython's ``random.Random.gauss`` (Box-Muller, two values from
+    two ``random()`` calls, in the same order and with the same rounding), without a method
+    call per value. Only used when ``_check_gauss_block`` confirmed that it reproduces the
+    running interpreter's ``gauss`` bit for bit; ``rng`` must have no cached second value.
+    """
+    rand = rng.random
+    cos = math.cos
+    sin = math.sin
+    sqrt = math.sqrt
+    log = math.log
+    out = []
+    append = out.append
+    for _ in range(n >> 1):
+        x2pi = rand() * _TWO_PI
+        g2rad = sqrt(-2.0 * log(1.0 - rand()))
+        append(mean + cos(x2pi) * g2rad * std)
+        append(mean + sin(x2pi) * g2rad * std)
+    return out
+
+
+def _gauss_block_calls(rng: random.Random, mean: float, std: float, n: int) -> list:
+    """Return the next ``n`` values of ``rng.gauss(mean, std)`` (one call per value)."""
+    gauss = rng.gauss
+    return [gauss(mean, std) for _ in range(n)]
+
+
+def _check_gauss_block() -> bool:
+    """Return True when ``_gauss_block_exact`` equals ``random.Random.gauss`` here."""
+    for seed, mean, std in ((1, 0.0, 1.0), ('check/u', -0.5, 0.1), (7, 5.0, 2.0)):
+        reference = random.Random(seed)
+        values = [reference.gauss(mean, std) for _ in range(2 * DRAW_BLOCK)]
+        rng = random.Random(seed)
+        if _gauss_block_exact(rng, mean, std, 2 * DRAW_BLOCK) != values:
+            return False
+        if getattr(rng, 'gauss_next', None) is not None:
+            return False
+    return True
+
+
+#: How the draws are made (``_gauss_block_calls`` if this interpreter's gauss differs).
+_gauss_block = _gauss_block_exact if _check_gauss_block() else _gauss_block_calls
+
+
 class RandomDisturbance(Disturbance):
     """
     Gaussian disturbance N(mean, std^2), redrawn every ``period`` s and held in between.
 
     Draw k holds on [start_time + k period, start_time + (k+1) period); before
     ``start_time`` and from ``end_time`` on the value is 0. Reproducible: the value at a
-    time is a function of (seed, mean, std, period, start_time) only.
+    time is a function of (seed, mean, std, period, start_time) only: draw k is the k-th
+    value of ``random.Random(seed).gauss(mean, std)``. The draws are made ``DRAW_BLOCK`` at a
+    time (the same values, fewer calls per step).
     """
 
     __slots__ = ('mean', 'std', 'period', 'seed', 'start_time', 'end_time',
-                 '_rng', '_gauss', '_k', '_val')
+                 '_rng', '_k', '_val', '_block', '_block_k0', '_block_end')
 
     def __init__(self, mean: float, std: float, period: float = PAPER_PERIOD, seed=0,
                  start_time: float = 0.0, end_time: float = INF) -> None:
@@ -169,13 +223,25 @@ class RandomDisturbance(Disturbance):
 
     def reset(self) -> None:
         self._rng = random.Random(self.seed)
-        self._gauss = self._rng.gauss
         self._k = -1
         self._val = self.mean
+        self._block = []            # draws _block_k0 ... _block_end - 1
+        self._block_k0 = 0
+        self._block_end = 0
 
     def reseed(self, seed) -> None:
         self.seed = seed
         self.reset()
+
+    def _draw(self, k: int) -> float:
+        """Return draw k (k >= 0), drawing further blocks or replaying the stream as needed."""
+        if k < self._block_k0:                     # back in time: replay the stream
+            self.reset()
+        while k >= self._block_end:
+            self._block_k0 = self._block_end
+            self._block = _gauss_block(self._rng, self.mean, self.std, DRAW_BLOCK)
+            self._block_end = self._block_k0 + DRAW_BLOCK
+        return self._block[k - self._block_k0]
 
     def segment(self, t: float) -> Tuple[float, float]:
         te = t + TIME_EPS
@@ -185,21 +251,12 @@ class RandomDisturbance(Disturbance):
         if te >= self.end_time:
             return 0.0, INF
         k = int((te - start) // self.period)
-        k_last = self._k
-        if k != k_last:
-            if k == k_last + 1:                    # the usual case: the next draw
-                self._val = self._gauss(self.mean, self.std)
+        if k != self._k:
+            k0 = self._block_k0
+            if k0 <= k < self._block_end:
+                self._val = self._block[k - k0]
             else:
-                if k < k_last:                     # back in time: replay the stream
-                    self.reset()
-                    k_last = -1
-                gauss = self._gauss
-                mean = self.mean
-                std = self.std
-                val = self._val
-                for _ in range(k - k_last):
-                    val = gauss(mean, std)
-                self._val = val
+                self._val = self._draw(k)
             self._k = k
         t_next = start + (k + 1) * self.period
         if t_next > self.end_time:

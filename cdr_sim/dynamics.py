@@ -63,9 +63,11 @@ and limits chosen for it (the paper's Assumption 5: the drive is adequate).
 inputs per wheel with the drive limits of the active domain, applies the disturbance profile
 and drift, and switches domain on a terrain map. ``Plant.step`` is one function with the four
 RK4 stages inlined (the hot loop of every closed-loop study), with a second copy of the stages
-for sets without hydrodynamic damping (the ground) that skips the drag terms; disturbances and
-drift are piecewise constant and evaluated only when they can change. ``rk4_step`` is the
-plain reference implementation and the tests check that both copies agree with it to 1e-15.
+for sets without hydrodynamic damping that skips the drag terms and a third for the ground set
+(no damping, k1 = 1, k2 = -1, k3 = 0) that also skips the products with 1, -1 and 0;
+disturbances and drift are piecewise constant and evaluated only when they can change.
+``rk4_step`` is the plain reference implementation and the tests check that every copy
+agrees with it to 1e-15.
 Cost (CPython 3.12, this 2-core AMD EPYC, best of 200 x 10,000 steps, other jobs running):
 2.1 us (ground), 2.4 us (ground, paper disturbances, body drift), 2.4 us (water), 2.7 us
 (water, paper disturbances, current).
@@ -350,7 +352,29 @@ def _coefficients(p: ModelParameters, limits: DriveLimits) -> tuple:
             p.N_r / p.m3, p.N_rr / p.m3,
             1.0 / p.m1, 1.0 / p.m3,
             limits.wheel_force, 0.5 / limits.axle_length, limits.axle_length,
-            bool(p.X_u or p.X_uu or p.Y_vv or p.N_r or p.N_rr))
+            _stage_kind(p))
+
+
+#: Which copy of the RK4 stages ``Plant.step`` runs (``_stage_kind``).
+_STAGES_UNIT_COUPLING = 0
+_STAGES_UNDAMPED = 1
+_STAGES_DAMPED = 2
+
+
+def _stage_kind(p: ModelParameters) -> int:
+    """
+    Return the copy of the RK4 stages that fits a parameter set.
+
+    Damped (hydrodynamic damping): the full stages. Undamped with the ground's coupling
+    k1 = 1, k2 = -1, k3 = 0: the products with 1, -1 and 0 are left out (exact in IEEE
+    arithmetic: 1 v r = v r, (-u) r = -(u r), and 0 u v + c = c for every c but a negative
+    zero, whose sign is the only thing that can differ). Otherwise the undamped stages.
+    """
+    if p.X_u or p.X_uu or p.Y_vv or p.N_r or p.N_rr:
+        return _STAGES_DAMPED
+    if p.k1 == 1.0 and p.k2 == -1.0 and p.k3 == 0.0:
+        return _STAGES_UNIT_COUPLING
+    return _STAGES_UNDAMPED
 
 
 def _per_domain(value, default, kind: type, name: str) -> dict:
@@ -629,7 +653,7 @@ class Plant:
         t_ns = self._t_ns
         if t_ns >= self._next:
             self._refresh(t_ns * 1e-9)
-        k1, k2, k3, ul, uq, vl, vq, rl, rq, im1, im3, fw, hil, axle, damped = self._c
+        k1, k2, k3, ul, uq, vl, vq, rl, rq, im1, im3, fw, hil, axle, stages = self._c
         au, av, ar, bu, bv, ve, vn = self._ext
 
         # Inputs: non-finite -> 0 (counted), then per-wheel clipping.
@@ -663,7 +687,55 @@ class Plant:
         cos = math.cos
         sin = math.sin
 
-        if damped:
+        if stages == 0:                           # _STAGES_UNIT_COUPLING: the ground set
+            # u' = v r + F/m1 + a_u, v' = -(u r) - g_lat v + a_v (as a_v - (u r + g_lat v),
+            # the same rounding), r' = T/m3 + a_r.
+            c = cos(p)
+            s = sin(p)
+            ug = u + bu
+            wg = v + bv
+            dx1 = ug * c - wg * s
+            dy1 = ug * s + wg * c
+            du1 = v * r + cu
+            dv1 = av - (u * r + vl * v)
+            u2 = u + h2 * du1
+            v2 = v + h2 * dv1
+            r2 = r + h2 * cr
+            q = p + h2 * r
+            c = cos(q)
+            s = sin(q)
+            ug = u2 + bu
+            wg = v2 + bv
+            dx2 = ug * c - wg * s
+            dy2 = ug * s + wg * c
+            du2 = v2 * r2 + cu
+            dv2 = av - (u2 * r2 + vl * v2)
+            u3 = u + h2 * du2
+            v3 = v + h2 * dv2
+            r3 = r2
+            q = p + h2 * r2
+            c = cos(q)
+            s = sin(q)
+            ug = u3 + bu
+            wg = v3 + bv
+            dx3 = ug * c - wg * s
+            dy3 = ug * s + wg * c
+            du3 = v3 * r3 + cu
+            dv3 = av - (u3 * r3 + vl * v3)
+            u4 = u + h * du3
+            v4 = v + h * dv3
+            r4 = r + h * cr
+            q = p + h * r3
+            c = cos(q)
+            s = sin(q)
+            ug = u4 + bu
+            wg = v4 + bv
+            dx4 = ug * c - wg * s
+            dy4 = ug * s + wg * c
+            du4 = v4 * r4 + cu
+            dv4 = av - (u4 * r4 + vl * v4)
+            dr1 = dr2 = dr3 = dr4 = cr
+        elif stages == 2:                         # _STAGES_DAMPED
             # Stage 1
             c = cos(p)
             s = sin(p)
@@ -717,8 +789,8 @@ class Plant:
             dv4 = k2 * u4 * r4 - (vl + vq * (v4 if v4 >= 0.0 else -v4)) * v4 + av
             dr4 = k3 * u4 * v4 - (rl + rq * (r4 if r4 >= 0.0 else -r4)) * r4 + cr
         else:
-            # The same four stages without hydrodynamic damping (the ground set, or a water
-            # set with damping=False): only the sway grip remains.
+            # _STAGES_UNDAMPED: the four stages without hydrodynamic damping (a water set
+            # with damping=False, a custom set): only the sway grip remains.
             c = cos(p)
             s = sin(p)
             ug = u + bu

@@ -258,3 +258,75 @@ def test_pipeline_defaults_match_the_config_files(repo_root):
         assert domain_settings_from_params(params) == defaults[domain], domain
     with pytest.raises(ValueError, match='guidance'):
         domain_settings_from_params({})
+
+
+def _reference_mission_log(scenario, law, control_period, duration):
+    """Return the log of ``run_mission`` written out plainly (pipe.step, plant.step)."""
+    from cdr_sim.closed_loop import make_pipeline
+    plant = make_plant(scenario)
+    pipe = make_pipeline(scenario, law)
+    dt = scenario.dt
+    n_sub = int(round(control_period / dt))
+    rows = []
+    for i in range(int(round(duration / control_period))):
+        domain = plant.domain          # the domain of the step (the plant may switch in it)
+        if domain != pipe.domain:
+            pipe.set_domain(domain)
+        x, y, psi, u, v, r = plant.odometry()
+        thrust, torque = pipe.step(x, y, psi, u, v, r, control_period)
+        g = pipe.output
+        for _ in range(n_sub):
+            plant.step(thrust, torque, dt)
+        s = plant.state
+        rows.append([i * control_period, x, y, psi, u, v, r, g.desired_yaw,
+                     g.desired_yaw_rate, g.desired_speed, g.cross_track_error,
+                     g.along_track_error, g.path_angle, g.sideslip_estimate,
+                     g.disturbance_estimate, g.cross_track_estimate, g.segment_index, g.done,
+                     thrust, torque, plant.applied_thrust, plant.applied_torque, plant.clipped,
+                     domain == 'water', pipe.speed_controller.bound,
+                     pipe.yaw_controller.bound, s[3], s[4]])
+    return np.array(rows, dtype=float), pipe
+
+
+@pytest.mark.parametrize('name, law, period, duration', [
+    ('case1', 'flos', 0.001, 0.7), ('cross_domain', 'elos', 0.01, 16.0),
+    ('water_current', 'alos', 0.002, 1.0)])
+def test_mission_log_equals_a_plain_loop_bit_for_bit(name, law, period, duration):
+    # run_mission spells out the pipeline step and unpacks its rows in chunks (more rows
+    # than one chunk here); every logged value must be what the plain loop gives.
+    scenario = getattr(S, name)()
+    log = run_mission(scenario, law, control_period=period, duration=duration)
+    ref, pipe = _reference_mission_log(scenario, law, period, duration)
+    assert log.data.shape == ref.shape == (int(round(duration / period)), len(MISSION_COLUMNS))
+    np.testing.assert_array_equal(log.data, ref)
+    if name == 'cross_domain':
+        assert set(log.water) == {0.0, 1.0}
+
+
+def test_run_mission_keeps_the_pipeline_state_and_a_subclass_step():
+    scenario = S.case1()
+    pipe = make_pipeline_for(scenario)
+    log = run_mission(scenario, pipeline=pipe, duration=0.3)
+    assert pipe.steps == len(log) == 300
+    assert pipe.output.desired_yaw == log.psi_d[-1]
+    assert (pipe.thrust, pipe.torque) == (log.thrust[-1], log.torque[-1])
+
+    class Counting(OnboardPipeline):
+        __slots__ = ('calls',)
+
+        def step(self, *args):
+            self.calls += 1
+            return super().step(*args)
+    sub = Counting.build(scenario.waypoints, 'flos', lookahead=scenario.lookahead,
+                         acceptance_radius=scenario.acceptance_radius)
+    sub.calls = 0
+    plain = run_mission(scenario, pipeline=make_pipeline_for(scenario), duration=0.3)
+    counted = run_mission(scenario, pipeline=sub, duration=0.3)
+    assert sub.calls == 300
+    np.testing.assert_array_equal(counted.data, plain.data)
+
+
+def make_pipeline_for(scenario):
+    """Return the pipeline run_mission builds for a scenario (FLOS, ASMIBC)."""
+    from cdr_sim.closed_loop import make_pipeline
+    return make_pipeline(scenario, 'flos')

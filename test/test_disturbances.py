@@ -195,3 +195,22 @@ def test_drift_sum():
 def test_invalid_arguments_raise(make):
     with pytest.raises(ValueError):
         make()
+
+
+@pytest.mark.parametrize('mean, std, seed', [(-0.5, 0.1, 'mc3/ground/u'), (5.0, 1.0, 11),
+                                             (0.0, 0.0, 2)])
+def test_random_draws_are_the_gauss_stream_of_the_seed(mean, std, seed):
+    # The draws are made in blocks (DRAW_BLOCK at a time); draw k must stay the k-th value
+    # of random.Random(seed).gauss(mean, std), across block ends, jumps and replays.
+    import random
+    from cdr_sim.disturbances import DRAW_BLOCK
+    n = 3 * DRAW_BLOCK + 5
+    rng = random.Random(seed)
+    stream = [rng.gauss(mean, std) for _ in range(n)]
+    d = RandomDisturbance(mean, std, period=0.01, seed=seed)
+    assert samples(d, n).tolist() == stream
+    for k in (2 * DRAW_BLOCK + 1, 3, DRAW_BLOCK - 1, DRAW_BLOCK, n - 1, 0):
+        assert d.value((k + 0.5) * 0.01) == stream[k]
+    d.reset()
+    assert d.value((n - 1.5) * 0.01) == stream[n - 2]
+    assert d.segment(0.005) == (stream[0], 0.01)

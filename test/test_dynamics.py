@@ -490,3 +490,30 @@ def test_drift_and_disturbance_caches_update_independently():
     assert len(set(seen)) == 4                              # redrawn every 10 ms
     plant.set_domain('water')                               # caches re-evaluated
     assert plant.drift_velocity()[1] == -0.5
+
+
+def test_ground_stages_equal_the_general_undamped_stages_bit_for_bit():
+    # The ground set (k1 = 1, k2 = -1, k3 = 0, no damping) runs its own copy of the RK4
+    # stages without the products with 1, -1 and 0; it must give exactly what the general
+    # undamped copy gives.
+    from cdr_sim import dynamics
+    params = ground_parameters()
+    assert dynamics._stage_kind(params) == dynamics._STAGES_UNIT_COUPLING
+    assert dynamics._stage_kind(water_parameters(damping=False)) == dynamics._STAGES_UNDAMPED
+    assert dynamics._stage_kind(water_parameters()) == dynamics._STAGES_DAMPED
+    rng = random.Random(5)
+    for _ in range(200):
+        state = tuple(rng.uniform(-3.0, 3.0) for _ in range(6))
+        accel = tuple(rng.uniform(-3.0, 3.0) for _ in range(3))
+        thrust, torque = rng.uniform(-30, 30), rng.uniform(-8, 8)
+        dt = rng.choice((0.001, 0.01))
+        lateral = rng.uniform(-1.0, 1.0)
+        plants = [Plant(params, state=state, disturbance=DisturbanceProfile(*accel),
+                        drift=[BodyDrift(lateral)]) for _ in range(2)]
+        general = plants[1]
+        general._coefs = {d: c[:-1] + (dynamics._STAGES_UNDAMPED,)
+                          for d, c in general._coefs.items()}
+        general.set_domain('water')
+        general.set_domain('ground')
+        for _ in range(5):
+            assert plants[0].step(thrust, torque, dt) == general.step(thrust, torque, dt)

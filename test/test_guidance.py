@@ -546,3 +546,23 @@ def test_feso_stays_finite(steps):
         b = max(-1e3, min(1e3, b))
         obs.step(y, b, dt)
         assert math.isfinite(obs.y_hat) and math.isfinite(obs.g_hat)
+
+
+def test_flos_observer_step_equals_the_feso_alone():
+    # FLOS inlines one FESO Euler step (dt <= max_step) and calls FESO.step above it: the
+    # observer state after every update must be what FESO.step gives from the same state.
+    g = FLOSGuidance(DIAG)
+    ref = FESO(g.observer_gain, g.l1, g.l2)
+    x, y, psi = 2.0, 1.0, 0.2
+    for k in range(400):
+        dt = 0.001 if k % 7 else 0.05
+        u, v = 2.0 - 0.001 * k, -0.5 + 0.002 * k
+        before = (g.observer.y_hat, g.observer.g_hat)
+        out = g.update(x, y, psi, u, v, dt)
+        if k:
+            ref.reset(*before)
+            ref.step(out.cross_track_error, u * math.sin(psi - out.path_angle), dt)
+            assert (g.observer.y_hat, g.observer.g_hat) == (ref.y_hat, ref.g_hat)
+        psi += 0.3 * (out.desired_yaw - psi)
+        x += (u * math.cos(psi) - v * math.sin(psi)) * dt
+        y += (u * math.sin(psi) + v * math.cos(psi)) * dt

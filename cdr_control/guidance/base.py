@@ -427,7 +427,19 @@ class GuidanceLaw:
         y = float(y)
         dt = float(dt)
         path = self._path
-        x_e, y_e, switched = path._advance(x, y)
+        # WaypointPath._advance, its fast path inlined (no switch due): the errors only.
+        dx = x - path._x0
+        dy = y - path._y0
+        c = path._c
+        s = path._s
+        x_e = dx * c + dy * s
+        if x_e > path._near and not path.done:
+            x_e, y_e, switched = path._maybe_switch(x, y, x_e)
+        else:
+            y_e = dy * c - dx * s
+            path.along_track_error = x_e
+            path.cross_track_error = y_e
+            path.switched = switched = False
         if self._pending_switch:
             switched = True
             self._pending_switch = False

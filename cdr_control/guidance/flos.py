@@ -267,5 +267,23 @@ class FLOSGuidance(GuidanceLaw):
         else:
             shaped = 0.0
         psi_d = phi - math.atan(tan_beta + shaped / self._delta)
-        feso.step(y_e, u * sn, dt)
+        b = u * sn
+        if dt > feso.max_step:
+            feso.step(y_e, b, dt)
+            return psi_d
+        # One Euler step: FESO.step inlined (the same arithmetic; the tests compare them).
+        y_hat = feso.y_hat
+        y_tilde = y_hat - y_e
+        if y_tilde > 0.0:
+            root = math.sqrt(y_tilde)
+            f1 = feso.k1o * root + y_tilde
+            f2 = feso._half_k2 + feso._three_half_k * root + y_tilde
+        elif y_tilde < 0.0:
+            root = math.sqrt(-y_tilde)
+            f1 = y_tilde - feso.k1o * root
+            f2 = y_tilde - feso._half_k2 - feso._three_half_k * root
+        else:
+            f1 = f2 = 0.0
+        feso.y_hat = y_hat + dt * (g_hat + b - feso.l1 * f1)
+        feso.g_hat = g_hat - dt * feso.l2 * f2
         return psi_d

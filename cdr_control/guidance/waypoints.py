@@ -258,7 +258,11 @@ class WaypointPath:
         return dx * self._c + dy * self._s, dy * self._c - dx * self._s
 
     def _advance(self, x: float, y: float) -> Tuple[float, float, bool]:
-        """Update the errors and switch segments; the per-step fast path (no input checks)."""
+        """
+        Update the errors and switch segments; the per-step fast path (no input checks).
+
+        ``GuidanceLaw.update`` inlines the same fast path (keep the two alike).
+        """
         dx = x - self._x0
         dy = y - self._y0
         c = self._c
