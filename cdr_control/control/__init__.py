@@ -55,16 +55,18 @@ LOOPS = ('speed', 'yaw', 'second_order')
 # The keywords each law's class takes (generic names), per loop family.
 _SECOND_ORDER_KEYS = {
     'asmibc': ('k0', 'k1', 'k3', 'k_h', 'gamma', 'eta_max', 'k_soft', 'bound_rate', 'adaptive',
-               'soft_constraint', 'alpha_margin', 'alpha_hold', 'period_caps', 'latency'),
+               'soft_constraint', 'alpha_margin', 'alpha_hold', 'period_caps', 'latency',
+               'bound_guard'),
     'ibc': ('k0', 'k1', 'k_soft', 'bound_rate', 'soft_constraint', 'alpha_margin',
-            'period_caps', 'latency'),
+            'period_caps', 'latency', 'bound_guard'),
     'smc': ('c', 'lam', 'k_s', 'phi', 'bound_rate'),
     'pid': ('k_p', 'k_i', 'k_d', 'bound_rate'),
 }
 _SPEED_KEYS = {
     'asmibc': ('k1', 'k3', 'k_h', 'gamma', 'eta_max', 'k_soft', 'bound_rate', 'adaptive',
-               'soft_constraint', 'period_caps', 'latency'),
-    'ibc': ('k1', 'k_soft', 'bound_rate', 'soft_constraint', 'period_caps', 'latency'),
+               'soft_constraint', 'period_caps', 'latency', 'bound_guard'),
+    'ibc': ('k1', 'k_soft', 'bound_rate', 'soft_constraint', 'period_caps', 'latency',
+            'bound_guard'),
     'smc': ('lam', 'k_s', 'phi', 'bound_rate'),
     'pid': ('k_p', 'k_i', 'k_d', 'derivative_time_constant', 'bound_rate'),
 }

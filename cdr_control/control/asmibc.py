@@ -70,6 +70,33 @@ Guards and additions to the paper (math.md section 6):
   At 1 kHz (k1 + k3 = 50: 0.05 < 0.15, gamma K dt^2 < 0.015 up to K = 500) nothing is
   capped and the law is the paper's, bit for bit; ``period_caps=False`` gives the paper's
   law at any rate.
+* **Discrete-time bound keeping** (``bound_guard``, on by default for the adaptive law;
+  ``base.guard_command``, ``docs/delay.md``). The barrier keeps |x2| < x_bar in continuous
+  time; sampled at the nodes' 100 Hz (a command held over 10 ms of a 1 ms plant) the yaw
+  rate rode over its water bound by up to 7 % in FLOS turns, with no fault: alpha1
+  saturated at 0.9 x_bar, eta_hat off by 10 rad/s^2 after a turn (the model's inertia is
+  0.108 against the water's 0.158, the wheels clip the torque while the surge loop takes
+  the thrust), and at the clip the soft-constraint fallback switching with eta_hat frozen
+  at its wrong value (an equilibrium 3 % over the bound). After the law (and its
+  saturation) the command u is checked against the controller's own model of the channel
+  over the next period T = dt + latency::
+
+      d      = (x2 - x2_prev) / dt - g u_prev        (what moved the state last period)
+      x_pred = x2 + T (d + g u)
+
+  and clamped, only if |x_pred| would pass the guard level, to the command that puts
+  x_pred on it (then saturated again). The level is (1 - min(2 T, 0.1)) x_bar (100 Hz:
+  0.98, 40 Hz: 0.95, 1 kHz: 0.998, above the 0.986 the paper's law reaches), lowered by
+  three times the RMS of the guard's own one-period prediction error over the last second
+  (a disturbance redrawn every 10 ms is what the prediction cannot know), by at most 0.1
+  x_bar. From beyond the level the guard asks back half of the excess per period (a
+  dead-beat return behind an unknown delay would ring). d is measured, not eta_hat: it
+  lumps eta, the inertia error and any clipping downstream, which is what the next
+  period will see; eta_hat is only the prior on the first step. A clamp counts as a
+  saturation in the conditional integration (eta_hat moves the law's command inward
+  only). At 1 kHz the guard never binds in the paper's scenarios (outputs bit-identical
+  with ``bound_guard=False``); ``bound_guard=False`` is the law without it.
+  Diagnostics: ``bound_guard_active``, ``bound_guard_count``, ``bound_guard_prediction``.
 * Non-finite inputs raise ValueError; finite inputs beyond 1e100 are clamped to it. A NaN
   command could then only come from gains so large that products overflow (validated gains
   are merely finite): ArithmeticError is raised rather than a NaN returned.
@@ -84,9 +111,10 @@ from typing import Optional
 from cdr_control.control.barrier import (ALPHA_FRACTION, ALPHA_MARGIN, CLIP_FRACTION,
                                          TAYLOR_RELATIVE, XI_MAX)
 from cdr_control.control.base import (check_gain, check_inputs, clamp_input, ControllerBase,
-                                      dt_error, DT_MAX, MARGIN_MAX, MARGIN_RATE,
-                                      SOFT_STEP_GAIN, SOFT_TARGET_FRACTION, STEP_ADAPT_GAIN,
-                                      STEP_RATE_GAIN, YawInterface)
+                                      dt_error, DT_MAX, guard_command, GUARD_MAX, GUARD_RATE,
+                                      MARGIN_MAX, MARGIN_RATE, SOFT_STEP_GAIN,
+                                      SOFT_TARGET_FRACTION, STEP_ADAPT_GAIN, STEP_RATE_GAIN,
+                                      YawInterface)
 
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
@@ -166,7 +194,12 @@ class SecondOrderASMIBC(ControllerBase):
     latency : float
         Transport delay [s] beyond about one control period that the caller knows of
         (e.g. a loop run at 100 Hz on odometry 40 ms old); adds to dt in the caps. 0
-        (default): the caps assume a command is applied within about two periods.
+        (default): the caps assume a command is applied within about two periods. The
+        bound guard predicts dt + latency ahead.
+    bound_guard : bool or None
+        Clamp the command so that the state predicted one period ahead stays inside the
+        bound (discrete-time bound keeping, module docstring). None (default): on for the
+        adaptive law, off for ``adaptive=False`` ('asmibc_no_adapt', IBC).
     law : str
         The name reported in the diagnostics.
 
@@ -185,9 +218,11 @@ class SecondOrderASMIBC(ControllerBase):
                  adaptive: bool = True, wrap_angle: bool = False,
                  soft_constraint: bool = True, alpha_margin: float = ALPHA_MARGIN,
                  alpha_hold: Optional[float] = None, period_caps: bool = True,
-                 latency: float = 0.0, law: str = 'asmibc') -> None:
+                 latency: float = 0.0, bound_guard: Optional[bool] = None,
+                 law: str = 'asmibc') -> None:
         super().__init__(law, state_bound, max_input, bound_rate, output_name='max_input',
                          bound_name='state_bound')
+        self.bound_guard = bool(adaptive) if bound_guard is None else bool(bound_guard)
         self.alpha_margin = alpha_margin
         self.alpha_hold = 0.0 if alpha_hold is None else check_gain('alpha_hold', alpha_hold)
         self.period_caps = bool(period_caps)
@@ -374,6 +409,17 @@ class SecondOrderASMIBC(ControllerBase):
             sat = 0
         else:
             raise ArithmeticError('non-finite command: are the gains absurdly large?')
+        limdir = sat
+        if self.bound_guard:
+            # Discrete-time bound keeping (module docstring): the one-period prediction of
+            # x2 with the law's own model stays within the guard level.
+            f = GUARD_RATE * period
+            u, gdir = guard_command(self, x2, u, dt, period, self.input_gain,
+                                    1.0 - (f if f < GUARD_MAX else GUARD_MAX),
+                                    nominal_accel + eta)
+            if gdir:
+                sat = 1 if u >= umax else (-1 if u <= -umax else 0)
+                limdir = sat if sat else gdir
         if limited and alpha_sat and (z2 > 0.0) != (alpha > 0.0):
             # Rate gains capped by the period, alpha1 saturated and the state still short of
             # it: for alpha_hold seconds z2 is taken as the transient of a large step, not
@@ -391,7 +437,7 @@ class SecondOrderASMIBC(ControllerBase):
             d_eta = self.gamma * z2 * dt / inv_k
             if caps and self.gamma * period * period > STEP_ADAPT_GAIN * inv_k:
                 d_eta = STEP_ADAPT_GAIN / (period * period) * z2 * dt
-            if sat == 0 or (d_eta > 0.0) == (sat > 0):
+            if limdir == 0 or (d_eta > 0.0) == (limdir > 0):
                 eta += d_eta
                 emax = self.eta_max
                 if emax is None:
@@ -437,6 +483,7 @@ class SecondOrderASMIBC(ControllerBase):
         out['virtual_control'] = self._alpha
         out['virtual_control_saturated'] = self._alpha_sat
         out['barrier_gain'] = b * b / (b * b - x * x)
+        out.update(self.guard_diagnostics())
         return out
 
 
@@ -476,7 +523,11 @@ class SpeedASMIBC(ControllerBase):
         k_soft T <= 0.5, T = dt + latency (see the module docstring). False: the paper's
         law at any rate.
     latency : float
-        Transport delay [s] beyond about one control period; adds to dt in the caps.
+        Transport delay [s] beyond about one control period; adds to dt in the caps and to
+        the bound guard's horizon.
+    bound_guard : bool or None
+        Clamp F_u so that the speed predicted one period ahead stays inside the bound
+        (module docstring). None (default): on for the adaptive law, off otherwise.
     law : str
         The name reported in the diagnostics.
 
@@ -491,9 +542,10 @@ class SpeedASMIBC(ControllerBase):
                  bound_rate: float = 2.0,
                  adaptive: bool = True, soft_constraint: bool = True,
                  period_caps: bool = True, latency: float = 0.0,
-                 law: str = 'asmibc') -> None:
+                 bound_guard: Optional[bool] = None, law: str = 'asmibc') -> None:
         super().__init__(law, speed_bound, max_thrust, bound_rate, output_name='max_thrust',
                          bound_name='speed_bound')
+        self.bound_guard = bool(adaptive) if bound_guard is None else bool(bound_guard)
         self.period_caps = bool(period_caps)
         self.latency = check_gain('latency', latency, 'non-negative')
         self.mass = check_gain('mass', mass)
@@ -620,11 +672,20 @@ class SpeedASMIBC(ControllerBase):
             sat = 0
         else:
             raise ArithmeticError('non-finite command: are the gains absurdly large?')
+        limdir = sat
+        if self.bound_guard:
+            g = GUARD_RATE * period
+            f, gdir = guard_command(self, speed, f, dt, period, 1.0 / m,
+                                    1.0 - (g if g < GUARD_MAX else GUARD_MAX),
+                                    nominal_accel + eta)
+            if gdir:
+                sat = 1 if f >= fmax else (-1 if f <= -fmax else 0)
+                limdir = sat if sat else gdir
         if self.adaptive and not violated:
             d_eta = self.gamma * e * dt / inv_k
             if caps and self.gamma * period * period > STEP_ADAPT_GAIN * inv_k:
                 d_eta = STEP_ADAPT_GAIN / (period * period) * e * dt
-            if sat == 0 or (d_eta > 0.0) == (sat > 0):
+            if limdir == 0 or (d_eta > 0.0) == (limdir > 0):
                 eta += d_eta
                 emax = self.eta_max
                 if emax is None:
@@ -680,6 +741,7 @@ class SpeedASMIBC(ControllerBase):
         out['desired_speed'] = self._desired
         out['barrier_error'] = self._e
         out['barrier_gain'] = b * b / (b * b - x * x)
+        out.update(self.guard_diagnostics())
         return out
 
 

@@ -25,6 +25,10 @@ The constants of the caps per control period that ASMIBC and IBC apply (``STEP_R
 ``STEP_ADAPT_GAIN``, ``MARGIN_RATE``, ``MARGIN_MAX``, ``SOFT_STEP_GAIN``) live here too; the
 law is described in ``cdr_control.control.asmibc``, the study behind the numbers in
 ``docs/delay.md``.
+
+The discrete-time bound guard of ASMIBC (``guard_command``, constants ``GUARD_RATE``,
+``GUARD_MAX``, ``GUARD_RETURN``, ``GUARD_MAX_STEP``) lives here too; the law that calls it is
+described in ``cdr_control.control.asmibc``.
 """
 
 import math
@@ -55,6 +59,24 @@ MARGIN_MAX = 0.2
 #: period it asks for at most half of the excess (a 100 1/s push sampled at 40 Hz behind
 #: 40 ms of delay is a relay that locks the loop into a limit cycle).
 SOFT_STEP_GAIN = 0.5
+#: Bound guard (``guard_command``): the command is clamped so that the state predicted one
+#: control period (plus the known latency) ahead stays within (1 - min(GUARD_RATE T,
+#: GUARD_MAX)) of the bound, T = dt + latency (1 kHz: 0.998, above what the paper's law
+#: reaches; 100 Hz: 0.98; 40 Hz: 0.95) ...
+GUARD_RATE = 2.0
+GUARD_MAX = 0.1
+#: ... and a state already beyond that level is asked to give back at least GUARD_RETURN of
+#: its excess per period (not all of it at once: a dead-beat correction behind an unknown
+#: delay would ring).
+GUARD_RETURN = 0.5
+#: The level also keeps GUARD_SIGMAS times the RMS of the guard's own one-period prediction
+#: error below the bound (what the model cannot predict: a disturbance redrawn every period,
+#: the model's inertia error, a command clipped downstream), averaged over GUARD_NOISE_TIME
+#: seconds; the whole margin is at most GUARD_MAX.
+GUARD_SIGMAS = 3.0
+GUARD_NOISE_TIME = 1.0
+#: A step longer than this [s] (a gap in the odometry) restarts the guard's history.
+GUARD_MAX_STEP = 0.2
 
 
 def check_gain(name: str, value, rule: str = 'positive') -> float:
@@ -164,7 +186,8 @@ class ControllerBase:
     """
 
     __slots__ = ('law', 'max_output', 'bound_rate', '_bound', '_bound_target', '_bound_name',
-                 '_err', '_state', '_k2', '_u', '_sat', '_violated', '_eta')
+                 '_err', '_state', '_k2', '_u', '_sat', '_violated', '_eta', 'bound_guard',
+                 '_g_x', '_g_u', '_g_ok', '_g_p1', '_g_on', '_g_count', '_g_pred', '_g_ms')
 
     def __init__(self, law: str, bound: float, max_output: float, bound_rate: float = 2.0,
                  output_name: str = 'max_output', bound_name: str = 'bound') -> None:
@@ -176,7 +199,19 @@ class ControllerBase:
         self._bound = b
         self._bound_target = b
         self._eta = 0.0
+        self.bound_guard = False
+        self._clear_guard()
         self._clear_step()
+
+    def _clear_guard(self) -> None:
+        self._g_x = 0.0
+        self._g_u = 0.0
+        self._g_ok = False
+        self._g_p1 = 0.0
+        self._g_on = False
+        self._g_count = 0
+        self._g_pred = 0.0
+        self._g_ms = 0.0
 
     def _clear_step(self) -> None:
         self._err = 0.0
@@ -256,6 +291,23 @@ class ControllerBase:
         self._bound = nb
         return nb
 
+    def guard_diagnostics(self) -> dict:
+        """
+        Return the bound guard's keys of ``diagnostics()`` (ASMIBC and IBC).
+
+        Returns
+        -------
+        dict
+            ``bound_guard_active`` (the last command was clamped by the guard),
+            ``bound_guard_count`` (clamped steps since construction or ``reset``, a float)
+            and ``bound_guard_prediction`` (the state predicted one period ahead with the
+            last command; 0 before the first guarded step).
+
+        """
+        return {'bound_guard_active': self._g_on,
+                'bound_guard_count': float(self._g_count),
+                'bound_guard_prediction': self._g_pred}
+
     def set_disturbance_estimate(self, value: float) -> bool:
         """
         Set the adaptive estimate eta_hat, e.g. to a domain's prior at a terrain switch.
@@ -290,6 +342,7 @@ class ControllerBase:
         """Reset the integrating / adaptive states; the bound jumps to its target."""
         self._eta = 0.0
         self._bound = self._bound_target
+        self._clear_guard()
         self._clear_step()
 
     def diagnostics(self) -> dict:
@@ -318,6 +371,112 @@ class ControllerBase:
             'bound_violated': self._violated,
             'command': self._u,
         }
+
+
+def guard_command(c, x: float, u: float, dt: float, horizon: float, gain: float,
+                  fraction: float, prior: float) -> tuple:
+    """
+    Clamp a command so that the predicted state stays inside the bound (the bound guard).
+
+    The controller's own model of the channel, x' = d + gain u (gain = g, 1/I or 1/m), with
+    d the lumped known term and disturbance measured over the last period, is stepped
+    ``horizon`` = T = dt + latency ahead of the measurement ``x`` (see
+    ``cdr_control.control.asmibc``)::
+
+        d      = (x - x_prev) / dt - gain u_prev
+        x_pred = x + T (d + gain u)
+
+    ``u`` is clamped, only if needed, so that |x_pred| <= level: ``fraction`` of the
+    effective bound, lowered by GUARD_SIGMAS times the RMS of the guard's own prediction
+    error (by at most GUARD_MAX of the bound); from a state beyond the level at least
+    GUARD_RETURN of the excess is asked back. The measured d lumps eta, the model's
+    input-gain error and any clipping of the command downstream; without a usable history
+    (first step, after ``reset``, after a step longer than GUARD_MAX_STEP) it is ``prior``
+    (f + eta_hat). The result is saturated to +-max_output again. A step with dt = 0 only
+    replaces the last command.
+
+    Parameters
+    ----------
+    c : ControllerBase
+        The controller (its guard state is read and updated).
+    x : float
+        The measured constrained state (finite).
+    u : float
+        The law's saturated command (finite).
+    dt : float
+        The period since the last step [s].
+    horizon : float
+        The prediction horizon T = dt + latency [s] (>= dt).
+    gain : float
+        The input gain of the channel's model (g, 1/I or 1/m).
+    fraction : float
+        The guard level as a fraction of the bound, before the noise margin.
+    prior : float
+        The model's d when there is no history: f + eta_hat.
+
+    Returns
+    -------
+    tuple of (float, int)
+        The command, and +1 / -1 when the guard lowered / raised it (0: unchanged).
+
+    """
+    if dt <= 0.0:
+        if c._g_ok:
+            c._g_u = u
+        c._g_on = False
+        return u, 0
+    if c._g_ok and dt <= GUARD_MAX_STEP:
+        d = (x - c._g_x) / dt - gain * c._g_u
+        # RMS of the error of the last one-period prediction (what the margin must cover).
+        e = x - c._g_p1
+        w = dt / GUARD_NOISE_TIME
+        ms = c._g_ms
+        c._g_ms = ms + (w if w < 1.0 else 1.0) * (e * e - ms)
+    else:
+        d = prior
+    base = x + horizon * d
+    hb = horizon * gain
+    if base - base != 0.0 or not hb > 0.0:
+        # An overflowing estimate (absurd inputs) or a vanishing period: no prediction.
+        c._g_ok = False
+        c._g_on = False
+        return u, 0
+    b = c._bound
+    level = b - GUARD_SIGMAS * math.sqrt(c._g_ms * horizon / dt)
+    if level > fraction * b:
+        level = fraction * b
+    elif level < (1.0 - GUARD_MAX) * b:
+        level = (1.0 - GUARD_MAX) * b
+    hi = level
+    if x > level:
+        hi += (1.0 - GUARD_RETURN) * (x - level)
+    lo = -level
+    if x < -level:
+        lo += (1.0 - GUARD_RETURN) * (x + level)
+    direction = 0
+    pred = base + hb * u
+    if pred > hi:
+        u = (hi - base) / hb
+        direction = 1
+    elif pred < lo:
+        u = (lo - base) / hb
+        direction = -1
+    if direction:
+        umax = c.max_output
+        if u > umax:
+            u = umax
+        elif u < -umax:
+            u = -umax
+        elif u != u:
+            raise ArithmeticError('non-finite guarded command')
+        c._g_count += 1
+    c._g_on = direction != 0
+    c._g_pred = base + hb * u
+    c._g_p1 = x + dt * (d + gain * u)
+    c._g_x = x
+    c._g_u = u
+    c._g_ok = True
+    return u, direction
 
 
 class YawInterface:

@@ -68,6 +68,9 @@ class SecondOrderIBC(SecondOrderASMIBC):
         ``SecondOrderASMIBC``).
     latency : float
         Transport delay [s] beyond about one control period; adds to dt in the caps.
+    bound_guard : bool
+        The discrete-time bound guard of ASMIBC (``cdr_control.control.asmibc``); off by
+        default: IBC is the paper's baseline.
     law : str
         The name reported in the diagnostics.
 
@@ -79,11 +82,13 @@ class SecondOrderIBC(SecondOrderASMIBC):
                  max_input: float = 20.0, *, k0: float = 1.0, k1: float = 10.0,
                  k_soft: float = 100.0, bound_rate: float = 2.0, wrap_angle: bool = False,
                  soft_constraint: bool = True, alpha_margin: float = ALPHA_MARGIN,
-                 period_caps: bool = True, latency: float = 0.0, law: str = 'ibc') -> None:
+                 period_caps: bool = True, latency: float = 0.0, bound_guard: bool = False,
+                 law: str = 'ibc') -> None:
         super().__init__(input_gain, state_bound, max_input, k0=k0, k1=k1, k_soft=k_soft,
                          bound_rate=bound_rate, adaptive=False, wrap_angle=wrap_angle,
                          soft_constraint=soft_constraint, alpha_margin=alpha_margin,
-                         period_caps=period_caps, latency=latency, law=law)
+                         period_caps=period_caps, latency=latency, bound_guard=bound_guard,
+                         law=law)
         self.k3 = 0.0
 
 
@@ -111,6 +116,9 @@ class SpeedIBC(SpeedASMIBC):
         Cap k1 and k_soft per control period (see ``cdr_control.control.asmibc``).
     latency : float
         Transport delay [s] beyond about one control period; adds to dt in the caps.
+    bound_guard : bool
+        The discrete-time bound guard of ASMIBC (``cdr_control.control.asmibc``); off by
+        default: IBC is the paper's baseline.
     law : str
         The name reported in the diagnostics.
 
@@ -121,11 +129,11 @@ class SpeedIBC(SpeedASMIBC):
     def __init__(self, mass: float = 6.5, speed_bound: float = 2.5, max_thrust: float = 25.0,
                  *, k1: float = 10.0, k_soft: float = 100.0, bound_rate: float = 2.0,
                  soft_constraint: bool = True, period_caps: bool = True,
-                 latency: float = 0.0, law: str = 'ibc') -> None:
+                 latency: float = 0.0, bound_guard: bool = False, law: str = 'ibc') -> None:
         super().__init__(mass, speed_bound, max_thrust, k1=k1, k_soft=k_soft,
                          bound_rate=bound_rate, adaptive=False,
                          soft_constraint=soft_constraint, period_caps=period_caps,
-                         latency=latency, law=law)
+                         latency=latency, bound_guard=bound_guard, law=law)
         self.k3 = 0.0
 
 

@@ -1,0 +1,155 @@
+# Copyright 2026 cdr_control maintainers. Apache-2.0.
+"""
+The discrete-time bound guard of ASMIBC (``cdr_control.control.base.guard_command``).
+
+The guard clamps a command, only when needed, so that the state predicted one control
+period ahead with the controller's own model (x' = d + g u, d measured over the last
+period) stays within its level below the bound. These tests check it by hand on two steps,
+in the missions it was built for (FLOS at the nodes' 100 Hz, 1 ms plant: without it the
+water yaw rate rides over its bound), behind the 40 Hz / 40 ms MAVLink loop, that it is
+inactive (bit-identical outputs) in the paper's 1 kHz scenarios, and that its output is
+finite for any finite input sequence.
+"""
+
+import math
+
+from cdr_control.control import (make_second_order_controller, make_speed_controller,
+                                 make_yaw_controller)
+from cdr_control.control.base import GUARD_NOISE_TIME, GUARD_RATE, GUARD_SIGMAS
+from cdr_sim import scenarios
+from cdr_sim.closed_loop import run_control, run_mission
+from cdr_sim.delay_study import mission_metrics, run_mission_delayed
+from hypothesis import given, settings
+from hypothesis import strategies as st
+import numpy as np
+import pytest
+
+OFF = {'bound_guard': False}
+
+
+def _second_order(**kw):
+    return make_second_order_controller('asmibc', input_gain=1.0, state_bound=2.0,
+                                        max_input=50.0, **kw)
+
+
+def test_guard_clamps_the_command_to_the_predicted_level_by_hand():
+    dt = 0.01
+    c = _second_order()
+    # First step: no history, d = f + eta_hat = 0; the state is far from the bound.
+    u1 = c.update(0.0, 1.7, 5.0, 0.0, dt)
+    assert c.diagnostics()['bound_guard_active'] is False
+    p1 = 1.7 + dt * (0.0 + u1)
+    # Second step: the state jumped by 0.2 in 10 ms, far more than u1 explains.
+    ref = _second_order(bound_guard=False)
+    ref.update(0.0, 1.7, 5.0, 0.0, dt)
+    law = ref.update(0.018, 1.9, 5.0, 0.0, dt)
+    u2 = c.update(0.018, 1.9, 5.0, 0.0, dt)
+    d = (1.9 - 1.7) / dt - u1
+    ms = (dt / GUARD_NOISE_TIME) * (1.9 - p1) ** 2
+    level = min((1.0 - GUARD_RATE * dt) * 2.0, 2.0 - GUARD_SIGMAS * math.sqrt(ms))
+    want = (level - 1.9 - dt * d) / dt
+    assert law > want  # the unguarded law would leave the level
+    np.testing.assert_allclose(u2, want, rtol=1e-12)
+    diag = c.diagnostics()
+    assert diag['bound_guard_active'] is True
+    assert diag['bound_guard_count'] == 1.0
+    np.testing.assert_allclose(diag['bound_guard_prediction'], level, rtol=1e-12)
+    # reset clears the history: the next step is a first step again
+    c.reset()
+    assert c.diagnostics()['bound_guard_count'] == 0.0
+    assert c.update(0.0, 1.7, 5.0, 0.0, dt) == u1
+
+
+def test_guard_never_pushes_beyond_the_actuator_and_adapts_inward_only():
+    dt = 0.01
+    c = _second_order()
+    c.update(0.0, 1.0, 5.0, 0.0, dt)
+    # The state races towards the bound (a large unmodelled push): the guard asks for the
+    # whole negative authority and eta_hat may only move the law's command inward.
+    eta0 = c.disturbance_estimate
+    u = c.update(0.01, 1.9, 5.0, 0.0, dt)
+    assert u == -50.0
+    d = c.diagnostics()
+    assert d['bound_guard_active'] and d['saturated']
+    assert c.disturbance_estimate >= eta0
+
+
+def test_guard_defaults():
+    assert make_yaw_controller('asmibc').bound_guard is True
+    assert make_speed_controller('asmibc').bound_guard is True
+    assert make_yaw_controller('asmibc_no_adapt').bound_guard is False
+    assert make_yaw_controller('ibc').bound_guard is False
+    assert make_speed_controller('ibc', bound_guard=True).bound_guard is True
+    assert make_yaw_controller('asmibc', bound_guard=False).bound_guard is False
+    for c in (make_yaw_controller('asmibc'), make_speed_controller('asmibc')):
+        keys = c.diagnostics()
+        assert keys['bound_guard_active'] is False and keys['bound_guard_count'] == 0.0
+
+
+def _worst(log):
+    return (float(np.max(np.abs(log.r) / log.yaw_rate_bound)),
+            float(np.max(np.abs(log.u) / log.speed_bound)))
+
+
+@pytest.mark.parametrize('name, seed, duration', [('water_current', 3, 20.0),
+                                                  ('cross_domain', 1, 20.0)])
+def test_guard_keeps_the_100_hz_mission_inside_its_bounds(name, seed, duration):
+    sc = getattr(scenarios, name)()
+    kw = {'guidance': 'flos', 'control_period': 0.01, 'seed': seed, 'duration': duration}
+    before = run_mission(sc, yaw_params=OFF, speed_params=OFF, **kw)
+    after = run_mission(sc, **kw)
+    r0, _ = _worst(before)
+    r1, u1 = _worst(after)
+    assert r0 > 1.02  # the sampled loop without the guard rides over the water bound
+    assert r1 < 1.0 and u1 < 1.0
+
+
+def test_guard_brings_the_40_hz_40_ms_mission_close_to_its_bound():
+    kw = {'mission': 'cross_domain'}
+    before = mission_metrics(run_mission_delayed('asmibc', 40.0, 0.04, yaw_params=OFF,
+                                                 speed_params=OFF, **kw))
+    after = mission_metrics(run_mission_delayed('asmibc', 40.0, 0.04, **kw))
+    assert before['state_ratio'] > 1.5
+    assert after['state_ratio'] < 1.1
+    assert after['saturation'] == 0.0
+
+
+@pytest.mark.parametrize('name', ['second_order', 'speed', 'yaw_ground', 'yaw_water'])
+@pytest.mark.parametrize('seed', [None, 2])
+def test_guard_is_inactive_in_the_paper_control_scenarios_at_1_khz(name, seed):
+    sc = getattr(scenarios, name)()
+    on = run_control(sc, 'asmibc', seed=seed)
+    off = run_control(sc, 'asmibc', dict(OFF), seed=seed)
+    np.testing.assert_array_equal(on.data, off.data)
+
+
+def test_guard_is_inactive_in_the_paper_mission_at_1_khz():
+    sc = scenarios.case1()
+    on = run_mission(sc, guidance='flos', duration=30.0)
+    off = run_mission(sc, guidance='flos', duration=30.0, yaw_params=OFF, speed_params=OFF)
+    np.testing.assert_array_equal(on.data, off.data)
+
+
+_big = st.floats(min_value=-1e100, max_value=1e100, allow_nan=False)
+_state = st.one_of(st.floats(-5.0, 5.0), _big)
+_dt = st.one_of(st.sampled_from([0.0, 1e-300, 0.001, 0.01, 0.025, 0.3, 1e6]),
+                st.floats(0.0, 0.1))
+
+
+@settings(max_examples=150, deadline=None)
+@given(steps=st.lists(st.tuples(_state, _state, _dt, _big), min_size=1, max_size=30),
+       loop=st.sampled_from(['yaw', 'speed']), latency=st.sampled_from([0.0, 0.015, 1.0]))
+def test_property_guarded_output_is_finite_and_limited(steps, loop, latency):
+    if loop == 'yaw':
+        c = make_yaw_controller('asmibc', latency=latency)
+    else:
+        c = make_speed_controller('asmibc', latency=latency)
+    for a, b, dt, f in steps:
+        if loop == 'yaw':
+            out = c.update(a, b, 0.5, 0.0, dt, nominal_accel=f)
+        else:
+            out = c.update(b, a, dt, nominal_accel=f)
+        assert math.isfinite(out) and abs(out) <= c.max_output
+        for key, val in c.diagnostics().items():
+            if isinstance(val, float):
+                assert math.isfinite(val), key
