@@ -32,7 +32,7 @@ Two entry points, both returning a :class:`RunLog` (numpy arrays, one per logged
 
 from itertools import chain
 import math
-from operator import attrgetter, itemgetter
+import struct
 import time as _time
 from typing import Dict, Mapping, Optional, Sequence
 
@@ -341,15 +341,12 @@ def run_mission(scenario: MissionScenario, guidance: str = 'flos', speed_law: st
     yaw_update = yc.update
     plant_step = plant.step
     odometry = plant.odometry
-    # One row per logged step: references to what the step made (odometry and state tuples,
-    # the GuidanceOutput) and the few other values. Every _LOG_CHUNK rows ``_fill_rows``
-    # unpacks them in C into the preallocated log while they are still in the cache, and
-    # frees them (the next rows reuse the memory).
+    # The log is preallocated; each logged step packs its row into it with one C call
+    # (struct.pack_into converts the floats and bools exactly as numpy would).
     data = np.empty(((n_ctrl + log_every - 1) // log_every, len(MISSION_COLUMNS)))
-    filled = 0
-    rows = []
-    append = rows.append
-    pending = 0
+    pack_row = _ROW.pack_into
+    row_size = _ROW.size
+    offset = 0
     completed_at = None
     # Only a terrain map (or someone calling plant.set_domain) changes the plant's domain.
     switches = plant.domain_switches
@@ -364,8 +361,7 @@ def run_mission(scenario: MissionScenario, guidance: str = 'flos', speed_law: st
     wall0 = _time.perf_counter()
     try:
         for i in range(n_ctrl):
-            odo = odometry()
-            x, y, psi, u, v, r = odo
+            x, y, psi, u, v, r = odometry()
             if plant.domain_switches != switches:
                 switches = plant.domain_switches
                 domain = plant.domain
@@ -386,17 +382,17 @@ def run_mission(scenario: MissionScenario, guidance: str = 'flos', speed_law: st
                 for _ in range(n_sub):
                     s = plant_step(thrust, torque, dt)
             if log_every == 1 or i % log_every == 0:
-                append((thrust, torque, plant.applied_thrust, plant.applied_torque,
-                        plant.clipped, water, sc.bound, yc.bound, i, odo, g, s))
-                pending += 1
-                if pending == _LOG_CHUNK:
-                    filled = _fill_rows(data, filled, rows, ctrl)
-                    pending = 0
+                pack_row(data, offset, i * ctrl, x, y, psi, u, v, r, g.desired_yaw,
+                         g.desired_yaw_rate, g.desired_speed, g.cross_track_error,
+                         g.along_track_error, g.path_angle, g.sideslip_estimate,
+                         g.disturbance_estimate, g.cross_track_estimate, g.segment_index,
+                         g.done, thrust, torque, plant.applied_thrust, plant.applied_torque,
+                         plant.clipped, water, sc.bound, yc.bound, s[3], s[4])
+                offset += row_size
             if g.done and completed_at is None:
                 completed_at = i * ctrl
                 if stop_when_done:
                     break
-        filled = _fill_rows(data, filled, rows, ctrl)
     finally:
         if direct and steps:
             pipe.output = g
@@ -415,7 +411,7 @@ def run_mission(scenario: MissionScenario, guidance: str = 'flos', speed_law: st
         'wall_time': wall, 'plant_time': plant.time, 'clip_count': plant.clip_count,
         'domain_switches': plant.domain_switches,
     }
-    return RunLog(MISSION_COLUMNS, data[:filled], meta)
+    return RunLog(MISSION_COLUMNS, data[:offset // row_size], meta)
 
 
 # -- single-channel control scenarios --------------------------------------------------------
@@ -553,45 +549,8 @@ def run_control(scenario: ControlScenario, law: str, params: Optional[Mapping] =
     return RunLog(CONTROL_COLUMNS, _to_array(rows, len(CONTROL_COLUMNS)), meta)
 
 
-#: What ``_mission_array`` reads from a logged GuidanceOutput (MISSION_COLUMNS 7-17).
-_GUIDANCE_FIELDS = attrgetter('desired_yaw', 'desired_yaw_rate', 'desired_speed',
-                              'cross_track_error', 'along_track_error', 'path_angle',
-                              'sideslip_estimate', 'disturbance_estimate',
-                              'cross_track_estimate', 'segment_index', 'done')
-_ROW_VALUES = itemgetter(0, 1, 2, 3, 4, 5, 6, 7)
-_ROW_INDEX = itemgetter(8)
-_ROW_ODOMETRY = itemgetter(9)
-_ROW_GUIDANCE = itemgetter(10)
-_ROW_STATE = itemgetter(11)
-_RELATIVE_VELOCITY = itemgetter(3, 4)
-#: Rows ``run_mission`` collects before ``_fill_rows`` writes them into the log.
-_LOG_CHUNK = 128
-
-
-def _fill_rows(data: np.ndarray, filled: int, rows: list, ctrl: float) -> int:
-    """
-    Write logged rows of ``run_mission`` into ``data`` from row ``filled`` on; empty ``rows``.
-
-    A row is (thrust, torque, thrust_applied, torque_applied, clipped, water, speed_bound,
-    yaw_rate_bound, step index, odometry tuple, GuidanceOutput, plant state): the same values
-    a row of floats would hold, unpacked by C-level getters. Returns the new fill count.
-    """
-    n = len(rows)
-    if not n:
-        return filled
-    out = data[filled:filled + n]
-    flat = chain.from_iterable
-    out[:, 0] = np.fromiter(map(_ROW_INDEX, rows), dtype=np.int64, count=n) * ctrl
-    out[:, 1:7] = np.fromiter(flat(map(_ROW_ODOMETRY, rows)), dtype=float,
-                              count=6 * n).reshape(n, 6)
-    out[:, 7:18] = np.fromiter(flat(map(_GUIDANCE_FIELDS, map(_ROW_GUIDANCE, rows))),
-                               dtype=float, count=11 * n).reshape(n, 11)
-    out[:, 18:26] = np.fromiter(flat(map(_ROW_VALUES, rows)), dtype=float,
-                                count=8 * n).reshape(n, 8)
-    out[:, 26:28] = np.fromiter(flat(map(_RELATIVE_VELOCITY, map(_ROW_STATE, rows))),
-                                dtype=float, count=2 * n).reshape(n, 2)
-    rows.clear()
-    return filled + n
+#: One row of a mission log as ``run_mission`` packs it (native doubles, MISSION_COLUMNS).
+_ROW = struct.Struct(f'{len(MISSION_COLUMNS)}d')
 
 
 def _to_array(rows, width: int) -> np.ndarray:
