@@ -1281,6 +1281,9 @@ SHORE_MISSION = {
     'duration': 60.0, 'seed': 4,
 }
 
+#: Extra options of the fault runs that kill processes (each kill costs seconds).
+LONG = ['--duration', '120']
+
 #: The suites: name -> [(run name, mission mapping or scenario name, extra options, faults)].
 #: Faults of one run are spaced so that each window, its RECOVERY_TIME and the one-second
 #: check after it do not overlap the next.
@@ -1297,19 +1300,21 @@ SUITES = {
         ('shore', SHORE_CROSSING, [], ['flap@3+2,period=0.25']),
         ('mavlink', SHORT_MISSION, ['--mavlink'], ['kill:fake_fc@4+2']),
     ],
+    # A killed process costs the mission seconds (restart, rediscovery: docs/faults.md, finding
+    # 7); the default mission takes 76-89 s of its 90.
     'full': [
         ('dropout_short_ground', 'cross_domain', [], ['dropout@5+0.5']),
         ('dropout_long_ground', 'cross_domain', [], ['dropout@5+5']),
         ('dropout_long_water', 'cross_domain', [], ['dropout@20+5']),
         ('delay', 'cross_domain', [], ['delay@5+3,delay=0.05', 'delay@30+3,delay=0.3']),
         ('reorder', 'cross_domain', [], ['reorder@5+3,window=5', 'reorder@30+3,window=10']),
-        ('kill_controllers_ground', 'cross_domain', [], ['kill:speed_controller@3+2',
-                                                         'kill:yaw_rate_controller@10+2']),
-        ('kill_controllers_water', 'cross_domain', [], ['kill:speed_controller@25+2',
-                                                        'kill:yaw_rate_controller@35+2']),
-        ('kill_guidance_terrain', 'cross_domain', [], ['kill:guidance@5+2',
-                                                       'kill:terrain_manager@25+2']),
-        ('plant_restart', 'cross_domain', [], ['kill:plant@10+2', 'kill:plant@30+5']),
+        ('kill_controllers_ground', 'cross_domain', LONG, ['kill:speed_controller@3+2',
+                                                           'kill:yaw_rate_controller@10+2']),
+        ('kill_controllers_water', 'cross_domain', LONG, ['kill:speed_controller@25+2',
+                                                          'kill:yaw_rate_controller@35+2']),
+        ('kill_guidance_terrain', 'cross_domain', LONG, ['kill:guidance@5+2',
+                                                         'kill:terrain_manager@25+2']),
+        ('plant_restart', 'cross_domain', LONG, ['kill:plant@10+2', 'kill:plant@30+5']),
         ('clock_jumps', 'cross_domain', ['--duration', '120'], [
             'clock_jump@5,jump=2', 'clock_jump@12,jump=-2', 'clock_jump@25,jump=5']),
         ('shore_flap', SHORE_MISSION, [], ['flap@3+4,period=0.2']),

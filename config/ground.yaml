@@ -9,10 +9,14 @@ guidance:
     yaw_rate_bound: 2.5     # r_bar [rad/s], clips the psi_d rate (paper: 2.5 on the ground)
 speed_controller:
   ros__parameters:
+    domain: ground          # the domain of this section (start-up domain gate)
+    domain_wait: 5.0        # [s] wait for terrain/mode at start (start-up domain gate)
     speed_bound: 2.5        # u_bar [m/s], followed smoothly (set_bound)
     max_thrust: 25.0        # F_u limit [N] (ground drive limits, cdr_control.mixing)
 yaw_rate_controller:
   ros__parameters:
+    domain: ground          # the domain of this section (start-up domain gate)
+    domain_wait: 5.0        # [s] wait for terrain/mode at start (start-up domain gate)
     yaw_rate_bound: 2.5     # r_bar [rad/s], followed smoothly (set_bound)
     max_torque: 12.5        # T_r limit [N m] (ground drive limits)
 terrain_manager:

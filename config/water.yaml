@@ -9,10 +9,14 @@ guidance:
     yaw_rate_bound: 1.5     # r_bar [rad/s] (paper: 1.5 on the water)
 speed_controller:
   ros__parameters:
+    domain: water           # the domain of this section (start-up domain gate)
+    domain_wait: 5.0        # [s] wait for terrain/mode at start (start-up domain gate)
     speed_bound: 1.5        # u_bar [m/s], followed smoothly (set_bound)
     max_thrust: 15.0        # F_u limit [N] (water drive limits: paddle efficiency 0.6)
 yaw_rate_controller:
   ros__parameters:
+    domain: water           # the domain of this section (start-up domain gate)
+    domain_wait: 5.0        # [s] wait for terrain/mode at start (start-up domain gate)
     yaw_rate_bound: 1.5     # r_bar [rad/s], followed smoothly (set_bound)
     max_torque: 7.5         # T_r limit [N m] (water drive limits)
 terrain_manager:

@@ -481,6 +481,102 @@ def test_stale_input_gives_zero_command_and_error_then_a_clean_resume(context):
         h.close()
 
 
+def test_a_restarted_controller_on_the_water_waits_for_the_water_section(context):
+    """
+    Launched with the ground section while terrain/mode says water: zero until the water set.
+
+    Then control resumes within the water limit, and a later change of terrain/mode (a
+    normal domain switch) does not hold the commands up again.
+    """
+    y = YawRateControllerNode(context=context, parameter_overrides=SIM + overrides(
+        domain='ground', yaw_rate_bound=2.5, max_torque=12.5, diagnostics_rate_hz=10.0))
+    h = Harness(context, y)
+    mode_pub = h.probe.create_publisher(String, 'terrain/mode', common.LATCHED_QOS)
+    try:
+        mode_pub.publish(String(data='water'))
+        h.spin(20)
+
+        def run(seconds):
+            for _ in range(int(round(seconds / 0.01))):
+                h.advance(0.01)
+                h.odom(yaw=0.5, r=0.0)                   # 0.5 rad off: a large torque
+                h.setpoint(yaw=0.0, yaw_rate=0.0)
+                h.spin(4)
+            h.spin(20)
+
+        run(0.6)
+        assert y.domain_gated()
+        assert h.torque and all(m.wrench.torque.z == 0.0 for m in h.torque)
+        gated = [st for st in h.statuses('yaw_rate_controller') if st.level == common.WARN]
+        assert gated and 'zero command' in gated[-1].message
+        assert {v.key: v.value for v in gated[-1].values}['domain_gated'] == 'true'
+        # The terrain manager sets the water section: control within the water limit.
+        result = y.set_parameters_atomically([
+            Parameter('domain', value='water'), Parameter('yaw_rate_bound', value=1.5),
+            Parameter('max_torque', value=7.5)])
+        assert result.successful
+        mark = len(h.torque)
+        run(0.5)
+        assert not y.domain_gated()
+        torque = [m.wrench.torque.z for m in h.torque[mark:]]
+        assert any(t != 0.0 for t in torque) and max(abs(t) for t in torque) <= 7.5
+        # A later switch to the ground (normal operation): no gate, commands go on.
+        mode_pub.publish(String(data='ground'))
+        mark = len(h.torque)
+        run(0.3)
+        assert not y.domain_gated()
+        assert all(m.wrench.torque.z != 0.0 for m in h.torque[mark + 2:])
+    finally:
+        h.close()
+
+
+def test_the_domain_gate_waits_for_terrain_mode_at_most_domain_wait(context):
+    s = SpeedControllerNode(context=context, parameter_overrides=SIM + overrides(
+        domain='ground', domain_wait=0.3))
+    h = Harness(context, s)
+    try:
+        h.spin(20)
+        t0 = None
+        for _ in range(80):
+            h.advance(0.01)
+            t0 = h.t_ns if t0 is None else t0
+            h.odom(u=1.0)
+            h.setpoint(speed=1.5)
+            h.spin(4)
+        h.spin(20)
+        stamps = [(stamp_ns(m) - t0) * 1e-9 for m in h.thrust if m.wrench.force.x != 0.0]
+        zeros = [(stamp_ns(m) - t0) * 1e-9 for m in h.thrust if m.wrench.force.x == 0.0]
+        # No terrain manager: zero until 0.3 s after the first odometry, then control.
+        assert stamps and 0.3 - 1e-6 <= stamps[0] <= 0.3 + 0.1, stamps[:3]
+        assert zeros and max(zeros) < stamps[0]
+        assert not s.domain_gated()
+    finally:
+        h.close()
+
+
+def test_the_domain_gate_stays_off_when_the_mode_agrees_first(context):
+    s = SpeedControllerNode(context=context, parameter_overrides=SIM + overrides(
+        domain='ground'))
+    h = Harness(context, s)
+    mode_pub = h.probe.create_publisher(String, 'terrain/mode', common.LATCHED_QOS)
+    try:
+        mode_pub.publish(String(data='ground'))
+        h.spin(20)
+        assert h.spin_until(lambda: s._terrain_mode == 'ground')
+        mode_pub.publish(String(data='water'))      # a switch before the section arrives
+        assert h.spin_until(lambda: s._terrain_mode == 'water')
+        for _ in range(50):
+            h.advance(0.01)
+            h.odom(u=1.0)
+            h.setpoint(speed=1.5)
+            h.spin(4)
+        h.spin(20)
+        assert not s.domain_gated()
+        assert h.thrust and h.thrust[-1].wrench.force.x > 0.0
+    finally:
+        h.close()
+
+
 @pytest.mark.parametrize('jump', [-1.0, 2.0])
 def test_a_lasting_clock_jump_keeps_the_loop_commanding(context, jump):
     """

@@ -28,6 +28,16 @@ Both are thin wrappers over the factories of :mod:`cdr_control.control`:
   follows through ``set_bound`` (smoothly), the actuator limit is changed in place; a new
   law, gain, model value or ``bound_rate`` re-creates the controller (its adaptive state
   restarts; the effective bound carries over).
+* **Domain gate.** ``domain`` names the domain the parameter set is for (the domain params
+  files set it; ``''``: not said). A controller that has not yet been given a parameter set
+  at run time and reads on the latched ``terrain/mode`` a domain other than its own (a
+  process restarted on the water with the launch file's ground section) commands zero until
+  the terrain manager sets that domain's section (or the mode comes back to its own): it
+  never drives the water with the ground limits. With ``domain_wait`` > 0 (the domain files:
+  5 s) it also waits for the first ``terrain/mode``, at most that long after its first
+  odometry (a restarted process may match the terrain manager seconds after the plant).
+  Once a set has arrived (or the mode agreed, or the wait ran out) the gate is off for good,
+  so a normal domain switch is not held up.
 """
 
 from typing import Any, Callable, Dict, List, Optional, Sequence
@@ -37,9 +47,12 @@ from cdr_control.nodes import common
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from rclpy.node import Node
+from std_msgs.msg import String
 
 #: The gain families of the parameter table (``asmibc_no_adapt`` uses ``asmibc``).
 GAIN_LAWS = ('asmibc', 'ibc', 'smc', 'pid')
+#: Values of the ``domain`` parameter.
+DOMAIN_CHOICES = ('', 'ground', 'water')
 #: Gains that may be 0 (the PID's integral and derivative gains).
 NON_NEGATIVE_GAINS = ('pid.k_i', 'pid.k_d')
 
@@ -97,6 +110,13 @@ def common_specs(bound_rate_unit: str) -> List[common.ParamSpec]:
         common.ParamSpec('diagnostics_rate_hz', 2.0, 'Rate of the /diagnostics status',
                          low=0.0, high=50.0, low_open=True, unit='Hz'),
         common.ParamSpec('frame_id', 'base_link', 'Frame of the command', read_only=True),
+        common.choice('domain', '', 'Domain this parameter set is for (set by the domain '
+                      "params files; '' = not said): zero commands while terrain/mode names "
+                      'another domain and no set has arrived since the start',
+                      DOMAIN_CHOICES),
+        common.ParamSpec('domain_wait', 0.0, 'With a domain set: zero commands until the first '
+                         'terrain/mode (at most this long after the first odometry; 0: do not '
+                         'wait)', low=0.0, high=60.0, unit='s'),
     ]
 
 
@@ -127,7 +147,8 @@ class ControllerNode(Node):
     #: Setpoint inputs, by name.
     SETPOINTS: Sequence[str] = ()
     #: Parameters that do not re-create the controller when they change.
-    LIGHT = ('input_timeout', 'watchdog_rate_hz', 'diagnostics_rate_hz', 'frame_id')
+    LIGHT = ('input_timeout', 'watchdog_rate_hz', 'diagnostics_rate_hz', 'frame_id', 'domain',
+             'domain_wait')
 
     def __init__(self, name: str, specs: List[common.ParamSpec], **kwargs) -> None:
         super().__init__(name, **kwargs)
@@ -151,6 +172,13 @@ class ControllerNode(Node):
         self.create_subscription(Odometry, 'odom', self._on_odom, common.SENSOR_SUB_QOS,
                                  event_callbacks=common.hot_subscription_events())
         self._setpoint_subscriptions()
+        self._terrain_mode: Optional[str] = None
+        self._domain_confirmed = False
+        self._domain_mismatch_seen = False
+        self._gate_deadline_ns: Optional[int] = None
+        self._last_odom_ns = 0
+        self.create_subscription(String, 'terrain/mode', self._on_terrain_mode,
+                                 common.LATCHED_QOS)
         self._watch_timer = self.create_timer(1.0 / values['watchdog_rate_hz'], self._watch)
         self._diag = common.DiagnosticsPublisher(self, self._status,
                                                  1.0 / values['diagnostics_rate_hz'])
@@ -180,6 +208,9 @@ class ControllerNode(Node):
 
     def _apply(self, changed: Dict[str, Any]) -> None:
         values = self.params.values
+        # Any set at run time (the terrain manager's section, an operator) ends the start-up
+        # domain gate: the node's parameters are now someone's decision, not the launch file's.
+        self._confirm_domain('parameters set')
         if 'input_timeout' in changed:
             self._watchdog.timeout = values['input_timeout']
         if 'watchdog_rate_hz' in changed:
@@ -215,6 +246,46 @@ class ControllerNode(Node):
             self._seq[name] += 1
         return callback
 
+    def _on_terrain_mode(self, msg: String) -> None:
+        mode = msg.data.strip().lower()
+        if mode not in ('ground', 'water'):
+            self._warner.warn('terrain/mode', f'terrain/mode {msg.data!r} ignored')
+            return
+        self._terrain_mode = mode
+        if mode == self.params.values['domain']:
+            self._confirm_domain(f'terrain/mode {mode}')
+
+    def _confirm_domain(self, why: str) -> None:
+        if not self._domain_confirmed:
+            self._domain_confirmed = True
+            if self._domain_mismatch_seen:
+                self.get_logger().info(f'domain gate off ({why}): control resumed')
+
+    def domain_gated(self) -> bool:
+        """Return whether the start-up domain gate holds the command at zero."""
+        if self._domain_confirmed:
+            return False
+        values = self.params.values
+        own = values['domain']
+        if own == '':
+            return False
+        if self._terrain_mode is None:
+            # No terrain/mode yet: wait for it up to domain_wait after the first odometry
+            # (a restarted process may see the terrain manager seconds after the plant).
+            if values['domain_wait'] <= 0.0:
+                return False
+            if self._gate_deadline_ns is None or self._last_odom_ns < self._gate_deadline_ns:
+                return True
+            self._confirm_domain(f'no terrain/mode within domain_wait {values["domain_wait"]:g} s')
+            return False
+        return own != self._terrain_mode
+
+    def _gate_clock(self, stamp_ns: int) -> None:
+        """Track the odometry stamps the start-up domain gate's wait is judged on."""
+        if self._gate_deadline_ns is None:
+            self._gate_deadline_ns = stamp_ns + int(self.params.values['domain_wait'] * 1e9)
+        self._last_odom_ns = stamp_ns
+
     def _on_odom(self, msg: Odometry) -> None:
         try:
             odom = common.parse_odometry(msg)
@@ -235,6 +306,18 @@ class ControllerNode(Node):
             limit = self._watchdog.timeout
             if dt > limit:
                 dt = limit
+        if not self._domain_confirmed:
+            self._gate_clock(stamp_ns)
+        if self.domain_gated():
+            if not self._domain_mismatch_seen:
+                self._domain_mismatch_seen = True
+                mode = self._terrain_mode or 'not received yet'
+                self.get_logger().warning(
+                    f'parameters for the {self.params.values["domain"]} while terrain/mode is '
+                    f'{mode}: zero command until its section is set')
+            self._last_stamp_ns = None
+            self._publish(0.0, stamp)
+            return
         try:
             command = self._step(odom, dt)
         except (ValueError, ArithmeticError) as exc:
@@ -294,8 +377,15 @@ class ControllerNode(Node):
         values['commands_published'] = self._commands
         values['dropped_messages'] = self._warner.total()
         values['stale'] = self._stale
+        values['domain'] = self.params.values['domain']
+        values['terrain_mode'] = self._terrain_mode or ''
+        values['domain_gated'] = self.domain_gated()
         if self._stale:
             return common.ERROR, f'stale input ({self._stale_reason}): zero command', values
+        if values['domain_gated']:
+            where = self._terrain_mode or 'unknown domain (no terrain/mode yet)'
+            return (common.WARN, f'parameters for the {values["domain"]} on the {where}: zero '
+                    'command', values)
         if values.get('bound_violated'):
             return common.WARN, 'state beyond its bound', values
         return common.OK, 'running', values
