@@ -34,6 +34,12 @@ of one or two ticks of executor and scheduling order, also at a real-time factor
 and with every node in one process; a graph too slow for the factor slows the simulation
 down instead of adding delay. Without commands (or with lockstep off) the plant runs freely.
 
+Hold (``hold_until_commanded``, off by default, on in the sim-in-the-loop runs): until the
+first non-zero command the robot stays at its start state (time, odometry and ``/clock`` go
+on; no motion, no disturbance), as a real robot waits on the start line while its stack comes
+up; the random disturbances then start from their beginning. Zero commands (a stale
+controller's watchdog) do not release it.
+
 Model parameters of both domains come from the ``plant`` section of the domain params files
 (``ground_params_file`` / ``water_params_file``, by default the package's
 ``config/ground.yaml`` / ``config/water.yaml``): ``model.*`` are
@@ -113,6 +119,9 @@ def parameter_specs() -> List[common.ParamSpec]:
                         'Longest wait for an answer to the last odometry (wall time)', 's'),
         common.positive('command_timeout', 0.2,
                         'A command older than this (simulated time) counts as zero', 's'),
+        common.ParamSpec('hold_until_commanded', False,
+                         'Keep the robot at its start state (time runs, no motion, no '
+                         'disturbance) until the first non-zero command', read_only=True),
         common.ParamSpec('publish_clock', False,
                          'Drive /clock with the simulated time (else run on the wall clock)',
                          read_only=True),
@@ -283,6 +292,9 @@ class PlantNode(Node):
         self.lockstep_timeouts = 0
         self.stale_steps = 0
         self.overruns = 0
+        # hold_until_commanded: the state the robot is held at until the first command.
+        self._held_state = setup['state'] if values['hold_until_commanded'] else None
+        self.held_seconds = 0.0
         self.ticks = 0
         self.warner = common.ThrottledWarner(self)
         self.terrain_pub = self.create_publisher(String, 'sim/terrain', common.LATCHED_QOS)
@@ -399,6 +411,8 @@ class PlantNode(Node):
             return
         self._thrust = force
         self._thrust_ns = self._now_ns()
+        if self._held_state is not None and force != 0.0:
+            self._release_hold('cmd/thrust')
         self._thrust_stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         self._thrust_echo = self._thrust_stamp in self._odom_stamps
         if self._waiting or self.params['lockstep']:
@@ -412,6 +426,8 @@ class PlantNode(Node):
             return
         self._torque = torque
         self._torque_ns = self._now_ns()
+        if self._held_state is not None and torque != 0.0:
+            self._release_hold('cmd/torque')
         self._torque_stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
         self._torque_echo = self._torque_stamp in self._odom_stamps
         if self._waiting or self.params['lockstep']:
@@ -468,8 +484,26 @@ class PlantNode(Node):
             return True
         return False
 
+    def _release_hold(self, topic: str) -> None:
+        self._held_state = None
+        self.get_logger().info(f'first command on {topic} after {self.held_seconds:.2f} s of '
+                               'hold: the robot moves')
+
+    def _hold(self, steps: int) -> None:
+        """Let ``steps`` steps of time pass with the robot held at its start state."""
+        plant = self.plant
+        dt = self._dt
+        for _ in range(steps):
+            plant.reset(state=self._held_state, time=plant.time + dt, domain=plant.domain)
+            self.held_seconds += dt
+            if self._now_ns() >= self._next_odom_ns:
+                self._publish_odom()
+
     def integrate(self, steps: int) -> None:
         """Integrate ``steps`` RK4 steps with the current commands, publishing on the way."""
+        if self._held_state is not None:
+            self._hold(steps)
+            return
         plant = self.plant
         dt = self._dt
         timeout_ns = int(self.params['command_timeout'] * 1e9)
@@ -544,6 +578,8 @@ class PlantNode(Node):
                        'overruns': self.overruns, 'stale_steps': self.stale_steps,
                        'lockstep_waits': self.lockstep_waits,
                        'lockstep_timeouts': self.lockstep_timeouts,
+                       'holding': self._held_state is not None,
+                       'held_seconds': self.held_seconds,
                        'dropped_commands': self.warner.counts.get('cmd/thrust', 0)
                        + self.warner.counts.get('cmd/torque', 0)})
         now = self._now_ns()

@@ -1169,6 +1169,9 @@ def plant_params(cfg):
     """
     return {
         'publish_clock': True,
+        # The robot waits at its start until the controllers command (docs/faults.md,
+        # finding 1: else the disturbances turn it before the loop is closed).
+        'hold_until_commanded': True,
         'real_time_factor': STARTUP_RTF,
         'seed': int(cfg.seed),
         'scenario': cfg.scenario_path,

@@ -121,6 +121,26 @@ def test_zero_command_keeps_the_robot_still(context):
         bench.close()
 
 
+def test_hold_until_commanded_keeps_the_start_state_until_a_non_zero_command(context):
+    # The cross-domain scenario's ground disturbances (surge -0.5, yaw +5 on average) would
+    # move a free robot within a second (test_scenario_gives_pose_water_and_disturbances).
+    bench = Bench(context, plant(context, scenario='cross_domain', hold_until_commanded=True))
+    try:
+        start = bench.node.plant.state
+        bench.spin(0.8, each=lambda: bench.command(0.0, 0.0))    # zeros do not release it
+        assert bench.node.plant.time > 0.4
+        np.testing.assert_array_equal(bench.node.plant.state, start)
+        _, _, values = bench.node._status()
+        assert values['holding'] is True and values['held_seconds'] > 0.4
+        t_release = bench.node.plant.time
+        bench.spin(1.0, each=lambda: bench.command(6.5, 0.0))
+        assert bench.node._status()[2]['holding'] is False
+        assert bench.node.plant.time > t_release + 0.4
+        assert bench.node.plant.state[3] > 0.1                   # it drives now
+    finally:
+        bench.close()
+
+
 def test_thrust_accelerates_and_stale_commands_count_as_zero(context):
     bench = Bench(context, plant(context, command_timeout=0.2))
     try:
