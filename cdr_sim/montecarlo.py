@@ -46,6 +46,7 @@ from typing import Dict, List, Mapping, Optional
 
 from cdr_sim import metrics as M
 from cdr_sim import scenarios as S
+import numpy as np
 
 LAWS = ('LOS', 'ELOS', 'ALOS', 'FLOS')
 DEFAULT_DURATION = 25.0
@@ -142,10 +143,10 @@ def run_metrics(log) -> Dict[str, object]:
         'ye_mean': stats['mean'], 'ye_p95': stats['p95'], 'ye_max': stats['max'],
         'ye_final': M.mean_abs_in_window(t, ye, end - 3.0, end),
         't_converge': M.settle_time(t[first], ye[first], 0.01),
-        'max_speed_ratio': float(max(abs(log.u) / log.speed_bound)),
-        'max_yaw_rate_ratio': float(max(abs(log.r) / log.yaw_rate_bound)),
+        'max_speed_ratio': float(np.max(np.abs(log.u) / log.speed_bound)),
+        'max_yaw_rate_ratio': float(np.max(np.abs(log.r) / log.yaw_rate_bound)),
         'speed_bound_exceeded': M.bound_exceeded(log.u, log.speed_bound),
-        'max_own_speed_ratio': float(max(abs(log.u_rel) / log.speed_bound)),
+        'max_own_speed_ratio': float(np.max(np.abs(log.u_rel) / log.speed_bound)),
         'own_speed_bound_exceeded': M.bound_exceeded(log.u_rel, log.speed_bound),
         'yaw_rate_bound_exceeded': M.bound_exceeded(log.r, log.yaw_rate_bound),
         'saturation_fraction': M.saturation_fraction(log.clipped > 0.5),
@@ -259,7 +260,9 @@ def run_study(n: int, jobs: Optional[int] = None, seed: int = DEFAULT_SEED,
         ctx = multiprocessing.get_context('forkserver' if sys.platform.startswith('linux')
                                           else 'spawn')
         with ctx.Pool(jobs) as pool:
-            chunk = max(1, min(16, n // (4 * jobs)))
+            # Small chunks: the last ones finish together (a chunk of 4 missions is about
+            # 0.5 s of CPU), and the per-chunk cost (pickling 4 small dicts) is negligible.
+            chunk = max(1, min(4, n // (4 * jobs)))
             for i, res in pool.imap_unordered(_worker, tasks, chunksize=chunk):
                 results[i] = res
                 if verbose and len(results) % max(1, n // 10) == 0:

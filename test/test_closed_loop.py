@@ -292,8 +292,8 @@ def _reference_mission_log(scenario, law, control_period, duration):
     ('case1', 'flos', 0.001, 0.7), ('cross_domain', 'elos', 0.01, 16.0),
     ('water_current', 'alos', 0.002, 1.0)])
 def test_mission_log_equals_a_plain_loop_bit_for_bit(name, law, period, duration):
-    # run_mission spells out the pipeline step and unpacks its rows in chunks (more rows
-    # than one chunk here); every logged value must be what the plain loop gives.
+    # run_mission spells out the pipeline step and packs its rows into a preallocated log;
+    # every logged value must be what the plain loop gives.
     scenario = getattr(S, name)()
     log = run_mission(scenario, law, control_period=period, duration=duration)
     ref, pipe = _reference_mission_log(scenario, law, period, duration)
