@@ -1027,9 +1027,12 @@ def _fault_checks(run, fault, events, relay, defaults, t, su, sr, keep):
             back = _first_after(st[vals != 0.0], kill['sim_time'] + 0.05)
             gap = None if back is None else back - kill['sim_time']
             figures['command_gap'] = gap
-            # Received after the kill and before the new process existed.
+            # Received after the kill and before the new process existed, and stamped after
+            # the kill: a message the dead process published before it died and DDS delivered
+            # late (a loaded machine) is not a message from the dead process.
             during = int(np.count_nonzero((tt > kill['sim_time'] + 0.1) &
-                                          (tt < (restart['sim_time'] if restart else np.inf))))
+                                          (tt < (restart['sim_time'] if restart else np.inf)) &
+                                          (st > kill['sim_time'] + 1e-6)))
             checks['silent_while_dead'] = _check(during == 0, during, 0,
                                                  f'{topic} messages from the dead process')
             # The plant treats a command older than command_timeout as zero: its count of
