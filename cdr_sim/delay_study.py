@@ -46,13 +46,16 @@ Command line::
 
     python -m cdr_sim.delay_study                        # ASMIBC, every scenario, rate, delay
     python -m cdr_sim.delay_study --gains compare --markdown   # before -> after tables
+    python -m cdr_sim.delay_study --gains guard_compare --rates 100 40 --delays 0 40
     python -m cdr_sim.delay_study --laws asmibc ibc smc pid --rates 1000 40 --delays 0 40
     python -m cdr_sim.delay_study --latency --rates 100 --delays 40   # latency = delay - dt
     python -m cdr_sim.delay_study --scenarios turn_water --guidance-params \
         '{"observer_gain": 0.25, "l1": 1.0, "l2": 1.0}'
 
 ``--gains paper`` runs the laws as they were before this study (``PAPER_GAINS``: the same
-gains, applied as at 1 kHz at every rate); the default runs the current defaults
+gains, applied as at 1 kHz at every rate); ``--gains no_guard`` the current defaults without
+the discrete-time bound guard of ASMIBC (``--gains guard_compare``: without -> with); the
+default runs the current defaults
 (``cdr_control.control.default_gains``, with the gains capped per control period: see
 ``cdr_control.control.asmibc`` and ``docs/delay.md``). ``--latency`` tells ASMIBC / IBC the
 delay beyond one period.
@@ -103,9 +106,10 @@ STEADY_TAIL = 2.0
 
 #: The laws as they were before the delay study: the same gains, applied as at 1 kHz at every
 #: rate (``period_caps=False``: no per-period caps, r_d saturated at 0.96 of the bound, an
-#: uncapped k_soft of 100) and no hold of eta_hat (``alpha_hold=None``). With these the
-#: current code computes exactly what the code before the study did.
-_NO_CAPS = {'period_caps': False}
+#: uncapped k_soft of 100), no hold of eta_hat (``alpha_hold=None``) and no bound guard
+#: (``bound_guard=False``). With these the current code computes exactly what the code
+#: before the study did.
+_NO_CAPS = {'period_caps': False, 'bound_guard': False}
 PAPER_GAINS = {
     'yaw': {
         'asmibc': {'k_psi': 2.0, 'k_r1': 40.0, 'k_r3': 10.0, 'k_hr': 3.0, 'gamma_r': 30.0,
@@ -521,6 +525,8 @@ def mission_metrics(log: RunLog) -> Dict[str, Optional[float]]:
 
 def _gains(set_name: str, loop: str, law: str, latency: Optional[float]) -> Optional[dict]:
     gains = dict(PAPER_GAINS[loop][law]) if set_name == 'paper' else {}
+    if set_name == 'no_guard' and law in LATENCY_LAWS:
+        gains['bound_guard'] = False
     if latency and law in LATENCY_LAWS:
         gains['latency'] = latency
     return gains or None
@@ -548,7 +554,8 @@ def study(scenarios: Iterable[str] = SCENARIOS, laws: Iterable[str] = LAWS,
     delays : iterable of float
         Transport delays [s].
     gains : str
-        ``'default'`` (``default_gains``) or ``'paper'`` (``PAPER_GAINS``, before the study).
+        ``'default'`` (``default_gains``), ``'paper'`` (``PAPER_GAINS``, before the study) or
+        ``'no_guard'`` (the defaults without the bound guard of ASMIBC).
     seed : int, optional
         Disturbance seed (default: each scenario's).
     latency : bool
@@ -704,9 +711,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     ap.add_argument('--rates', nargs='+', type=float, default=list(RATES), help='Hz')
     ap.add_argument('--delays', nargs='+', type=float, default=[1e3 * d for d in DELAYS],
                     help='ms')
-    ap.add_argument('--gains', choices=('default', 'paper', 'compare'), default='default',
-                    help="'paper': the laws as before this study (PAPER_GAINS); 'compare': "
-                         'both, one before -> after table per figure')
+    ap.add_argument('--gains', choices=('default', 'paper', 'no_guard', 'compare',
+                                        'guard_compare'), default='default',
+                    help="'paper': the laws as before this study (PAPER_GAINS); 'no_guard': "
+                         "the defaults without the bound guard; 'compare': paper -> default, "
+                         "'guard_compare': no_guard -> default, one before -> after table "
+                         'per figure')
     ap.add_argument('--latency', action='store_true',
                     help='give ASMIBC / IBC latency = delay - 1/rate (default: 0)')
     ap.add_argument('--guidance', default='flos', choices=GUIDANCE_LAWS,
@@ -721,8 +731,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     kw = {'seed': args.seed, 'latency': args.latency, 'guidance': args.guidance,
           'guidance_params': gp}
     delays = [d * 1e-3 for d in args.delays]
-    if args.gains == 'compare':
-        before = study(args.scenarios, args.laws, args.rates, delays, 'paper', **kw)
+    if args.gains in ('compare', 'guard_compare'):
+        first = 'paper' if args.gains == 'compare' else 'no_guard'
+        before = study(args.scenarios, args.laws, args.rates, delays, first, **kw)
         after = study(args.scenarios, args.laws, args.rates, delays, 'default', **kw)
         rows = before + after
         for key, title in (('state_ratio', 'max |state| / bound'),

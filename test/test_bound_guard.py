@@ -13,6 +13,7 @@ finite for any finite input sequence.
 
 import math
 
+from cdr_control.control import base
 from cdr_control.control import (make_second_order_controller, make_speed_controller,
                                  make_yaw_controller)
 from cdr_control.control.base import GUARD_NOISE_TIME, GUARD_RATE, GUARD_SIGMAS
@@ -112,6 +113,49 @@ def test_guard_brings_the_40_hz_40_ms_mission_close_to_its_bound():
     assert before['state_ratio'] > 1.5
     assert after['state_ratio'] < 1.1
     assert after['saturation'] == 0.0
+
+
+def _delayed_yaw_loop(bound_guard, n_delay, seconds=8.0):
+    """Yaw ASMIBC at 100 Hz on r' = T / I + d (1 ms steps), commands n_delay periods late."""
+    c = make_yaw_controller('asmibc', bound_guard=bound_guard)
+    rng = np.random.default_rng(4)
+    psi = r = 0.0
+    queue = [0.0] * n_delay
+    peak = sat = 0.0
+    for k in range(int(seconds * 100)):
+        target = 2.0 if (k // 200) % 2 == 0 else -2.0
+        queue.append(c.update(psi, r, target, 0.0, 0.01))
+        torque = queue.pop(0)
+        sat += abs(torque) >= c.max_output
+        d = rng.normal(5.0, 1.0)
+        for _ in range(10):
+            psi += 0.001 * r
+            r += 0.001 * (torque / 0.108 + d)
+            peak = max(peak, abs(r) / c.bound)
+    return peak, sat / (seconds * 100), c.diagnostics()
+
+
+def test_guard_keeps_a_loop_behind_two_periods_of_delay_inside_its_bound():
+    # 20 ms at 100 Hz, not told to the controller: the guard still holds the bound that the
+    # law alone crosses; without a delay both are inside, and the guard is hardly needed.
+    peak, sat, _ = _delayed_yaw_loop(True, 2)
+    peak0, _, _ = _delayed_yaw_loop(False, 2)
+    assert peak < 1.0 < peak0 and sat == 0.0
+    peak1, sat1, diag1 = _delayed_yaw_loop(True, 0)
+    assert peak1 < 1.0 and sat1 == 0.0 and diag1['bound_guard_stood_down'] == 0.0
+
+
+def test_guard_stands_down_behind_a_delay_it_does_not_know(monkeypatch):
+    # 40 ms (four periods) between the measurement and the applied torque, not told to the
+    # controller: the guard's one-period model no longer predicts the loop and its
+    # corrections arrive late. It stands down instead of locking the torque into a
+    # saturated oscillation (what it does when it may not stand down).
+    peak, sat, diag = _delayed_yaw_loop(True, 4)
+    assert diag['bound_guard_stood_down'] > 0.0
+    monkeypatch.setattr(base, 'GUARD_STAND_DOWN', math.inf)
+    peak_on, sat_on, diag_on = _delayed_yaw_loop(True, 4)
+    assert diag_on['bound_guard_stood_down'] == 0.0
+    assert sat < 0.5 * sat_on and peak <= peak_on
 
 
 @pytest.mark.parametrize('name', ['second_order', 'speed', 'yaw_ground', 'yaw_water'])

@@ -94,9 +94,14 @@ Guards and additions to the paper (math.md section 6):
   lumps eta, the inertia error and any clipping downstream, which is what the next
   period will see; eta_hat is only the prior on the first step. A clamp counts as a
   saturation in the conditional integration (eta_hat moves the law's command inward
-  only). At 1 kHz the guard never binds in the paper's scenarios (outputs bit-identical
-  with ``bound_guard=False``); ``bound_guard=False`` is the law without it.
-  Diagnostics: ``bound_guard_active``, ``bound_guard_count``, ``bound_guard_prediction``.
+  only). The guard is a one-period predictor: behind a delay of several periods that it
+  is not told of (``latency``) its corrections arrive late and it rings, so while three
+  RMS of its prediction error exceed 0.3 x_bar it stands down and the law acts alone
+  (100 Hz behind 40 ms untold: the first excursion is still larger than without the
+  guard, docs/delay.md). At 1 kHz the guard never binds in the paper's scenarios (outputs
+  bit-identical with ``bound_guard=False``); ``bound_guard=False`` is the law without it.
+  Diagnostics: ``bound_guard_active``, ``bound_guard_count``, ``bound_guard_stood_down``,
+  ``bound_guard_prediction``.
 * Non-finite inputs raise ValueError; finite inputs beyond 1e100 are clamped to it. A NaN
   command could then only come from gains so large that products overflow (validated gains
   are merely finite): ArithmeticError is raised rather than a NaN returned.
@@ -414,7 +419,7 @@ class SecondOrderASMIBC(ControllerBase):
             # Discrete-time bound keeping (module docstring): the one-period prediction of
             # x2 with the law's own model stays within the guard level.
             f = GUARD_RATE * period
-            u, gdir = guard_command(self, x2, u, dt, period, self.input_gain,
+            u, gdir = guard_command(self, x2, u, dt, self.latency, self.input_gain,
                                     1.0 - (f if f < GUARD_MAX else GUARD_MAX),
                                     nominal_accel + eta)
             if gdir:
@@ -675,7 +680,7 @@ class SpeedASMIBC(ControllerBase):
         limdir = sat
         if self.bound_guard:
             g = GUARD_RATE * period
-            f, gdir = guard_command(self, speed, f, dt, period, 1.0 / m,
+            f, gdir = guard_command(self, speed, f, dt, self.latency, 1.0 / m,
                                     1.0 - (g if g < GUARD_MAX else GUARD_MAX),
                                     nominal_accel + eta)
             if gdir:

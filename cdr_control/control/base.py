@@ -75,6 +75,11 @@ GUARD_RETURN = 0.5
 #: seconds; the whole margin is at most GUARD_MAX.
 GUARD_SIGMAS = 3.0
 GUARD_NOISE_TIME = 1.0
+#: The guard stands down (the law acts alone) while GUARD_SIGMAS RMS of its prediction
+#: error exceed (GUARD_MAX + GUARD_STAND_DOWN) of the bound: its model no longer predicts
+#: the loop (a delay of several periods it does not know of: its corrections arrive late
+#: and it would ring).
+GUARD_STAND_DOWN = 0.2
 #: A step longer than this [s] (a gap in the odometry) restarts the guard's history.
 GUARD_MAX_STEP = 0.2
 
@@ -187,7 +192,8 @@ class ControllerBase:
 
     __slots__ = ('law', 'max_output', 'bound_rate', '_bound', '_bound_target', '_bound_name',
                  '_err', '_state', '_k2', '_u', '_sat', '_violated', '_eta', 'bound_guard',
-                 '_g_x', '_g_u', '_g_ok', '_g_p1', '_g_on', '_g_count', '_g_pred', '_g_ms')
+                 '_g_x', '_g_u', '_g_ok', '_g_p1', '_g_on', '_g_count', '_g_pred', '_g_ms',
+                 '_g_down')
 
     def __init__(self, law: str, bound: float, max_output: float, bound_rate: float = 2.0,
                  output_name: str = 'max_output', bound_name: str = 'bound') -> None:
@@ -212,6 +218,7 @@ class ControllerBase:
         self._g_count = 0
         self._g_pred = 0.0
         self._g_ms = 0.0
+        self._g_down = 0
 
     def _clear_step(self) -> None:
         self._err = 0.0
@@ -299,13 +306,16 @@ class ControllerBase:
         -------
         dict
             ``bound_guard_active`` (the last command was clamped by the guard),
-            ``bound_guard_count`` (clamped steps since construction or ``reset``, a float)
-            and ``bound_guard_prediction`` (the state predicted one period ahead with the
+            ``bound_guard_count`` (clamped steps since construction or ``reset``, a float),
+            ``bound_guard_stood_down`` (steps on which the guard would have been needed but
+            stood down, its prediction error too large, a float) and
+            ``bound_guard_prediction`` (the state predicted T = dt + latency ahead with the
             last command; 0 before the first guarded step).
 
         """
         return {'bound_guard_active': self._g_on,
                 'bound_guard_count': float(self._g_count),
+                'bound_guard_stood_down': float(self._g_down),
                 'bound_guard_prediction': self._g_pred}
 
     def set_disturbance_estimate(self, value: float) -> bool:
@@ -373,7 +383,7 @@ class ControllerBase:
         }
 
 
-def guard_command(c, x: float, u: float, dt: float, horizon: float, gain: float,
+def guard_command(c, x: float, u: float, dt: float, latency: float, gain: float,
                   fraction: float, prior: float) -> tuple:
     """
     Clamp a command so that the predicted state stays inside the bound (the bound guard).
@@ -387,13 +397,15 @@ def guard_command(c, x: float, u: float, dt: float, horizon: float, gain: float,
         x_pred = x + T (d + gain u)
 
     ``u`` is clamped, only if needed, so that |x_pred| <= level: ``fraction`` of the
-    effective bound, lowered by GUARD_SIGMAS times the RMS of the guard's own prediction
-    error (by at most GUARD_MAX of the bound); from a state beyond the level at least
-    GUARD_RETURN of the excess is asked back. The measured d lumps eta, the model's
-    input-gain error and any clipping of the command downstream; without a usable history
-    (first step, after ``reset``, after a step longer than GUARD_MAX_STEP) it is ``prior``
-    (f + eta_hat). The result is saturated to +-max_output again. A step with dt = 0 only
-    replaces the last command.
+    effective bound, lowered by GUARD_SIGMAS times the RMS of the guard's own one-period
+    prediction error (scaled by sqrt(T / dt); by at most GUARD_MAX of the bound); from a
+    state beyond the level at least GUARD_RETURN of the excess is asked back. While that
+    noise margin exceeds GUARD_MAX + GUARD_STAND_DOWN of the bound the guard stands down
+    (its model does not describe the loop: an unknown delay of several periods). The
+    measured d lumps eta, the model's input-gain error and any clipping of the command
+    downstream; without a usable history (first step, after ``reset``, after a step longer
+    than GUARD_MAX_STEP) it is ``prior`` (f + eta_hat). The result is saturated to
+    +-max_output again. A step with dt = 0 only replaces the last command.
 
     Parameters
     ----------
@@ -405,8 +417,8 @@ def guard_command(c, x: float, u: float, dt: float, horizon: float, gain: float,
         The law's saturated command (finite).
     dt : float
         The period since the last step [s].
-    horizon : float
-        The prediction horizon T = dt + latency [s] (>= dt).
+    latency : float
+        The known delay beyond the period [s]; the horizon is T = dt + latency.
     gain : float
         The input gain of the channel's model (g, 1/I or 1/m).
     fraction : float
@@ -429,11 +441,16 @@ def guard_command(c, x: float, u: float, dt: float, horizon: float, gain: float,
         d = (x - c._g_x) / dt - gain * c._g_u
         # RMS of the error of the last one-period prediction (what the margin must cover).
         e = x - c._g_p1
+        if e > 1e150:
+            e = 1e150
+        elif e < -1e150:
+            e = -1e150
         w = dt / GUARD_NOISE_TIME
         ms = c._g_ms
         c._g_ms = ms + (w if w < 1.0 else 1.0) * (e * e - ms)
     else:
         d = prior
+    horizon = dt + latency
     base = x + horizon * d
     hb = horizon * gain
     if base - base != 0.0 or not hb > 0.0:
@@ -442,25 +459,33 @@ def guard_command(c, x: float, u: float, dt: float, horizon: float, gain: float,
         c._g_on = False
         return u, 0
     b = c._bound
-    level = b - GUARD_SIGMAS * math.sqrt(c._g_ms * horizon / dt)
-    if level > fraction * b:
-        level = fraction * b
-    elif level < (1.0 - GUARD_MAX) * b:
-        level = (1.0 - GUARD_MAX) * b
-    hi = level
-    if x > level:
-        hi += (1.0 - GUARD_RETURN) * (x - level)
-    lo = -level
-    if x < -level:
-        lo += (1.0 - GUARD_RETURN) * (x + level)
-    direction = 0
     pred = base + hb * u
-    if pred > hi:
-        u = (hi - base) / hb
-        direction = 1
-    elif pred < lo:
-        u = (lo - base) / hb
-        direction = -1
+    direction = 0
+    lowest = (1.0 - GUARD_MAX) * b
+    if not -lowest <= pred <= lowest:
+        # Within the lowest possible level nothing can bind (the common, fast case).
+        level = b - GUARD_SIGMAS * math.sqrt(c._g_ms * (dt + latency) / dt)
+        if level < lowest - GUARD_STAND_DOWN * b:
+            # The model no longer predicts the loop (a delay longer than it assumes, the
+            # guard's own corrections arriving late): stand down, the law alone acts.
+            c._g_down += 1
+            level = math.inf
+        elif level > fraction * b:
+            level = fraction * b
+        elif level < lowest:
+            level = lowest
+        hi = level
+        if x > level:
+            hi += (1.0 - GUARD_RETURN) * (x - level)
+        lo = -level
+        if x < -level:
+            lo += (1.0 - GUARD_RETURN) * (x + level)
+        if pred > hi:
+            u = (hi - base) / hb
+            direction = 1
+        elif pred < lo:
+            u = (lo - base) / hb
+            direction = -1
     if direction:
         umax = c.max_output
         if u > umax:
