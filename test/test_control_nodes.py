@@ -481,6 +481,24 @@ def test_stale_input_gives_zero_command_and_error_then_a_clean_resume(context):
         h.close()
 
 
+def test_bound_guard_and_latency_parameters_reach_the_controllers(context):
+    y = YawRateControllerNode(context=context, parameter_overrides=SIM)
+    s = SpeedControllerNode(context=context, parameter_overrides=SIM + overrides(
+        bound_guard=False, latency=0.03))
+    try:
+        assert y.controller.bound_guard is True and y.controller.latency == 0.0
+        assert s.controller.bound_guard is False and s.controller.latency == 0.03
+        assert y.set_parameters([Parameter('latency', value=0.04)])[0].successful
+        assert y.controller.latency == 0.04 and y.controller.bound_guard is True
+        assert not y.set_parameters([Parameter('latency', value=-0.01)])[0].successful
+        # The baselines stay the paper's: no guard for IBC whatever the parameter says.
+        assert y.set_parameters([Parameter('law', value='ibc')])[0].successful
+        assert y.controller.bound_guard is False and y.controller.latency == 0.04
+    finally:
+        y.destroy_node()
+        s.destroy_node()
+
+
 def test_a_restarted_controller_on_the_water_waits_for_the_water_section(context):
     """
     Launched with the ground section while terrain/mode says water: zero until the water set.

@@ -22,6 +22,8 @@ Both are thin wrappers over the factories of :mod:`cdr_control.control`:
   ``saturated``, ``bound_violated``, ``command``, ...), the input ages and the count of
   dropped messages. Levels: OK; WARN while the state is beyond its bound; ERROR while stale.
 * **Parameters** (table in each node): ``law``; the model value, bound and actuator limit;
+  ``bound_guard`` (ASMIBC's discrete-time bound guard, on) and ``latency`` (the known delay
+  beyond one period, 0: set it when the loop runs behind more than about two periods);
   the gains of every law as ``<law>.<gain>`` (``asmibc_no_adapt`` uses the ``asmibc.*``
   gains). Every candidate set is checked by building a controller from it (no side effect):
   whatever the control module refuses is refused, with its reason. At run time the bound
@@ -51,6 +53,8 @@ from std_msgs.msg import String
 
 #: The gain families of the parameter table (``asmibc_no_adapt`` uses ``asmibc``).
 GAIN_LAWS = ('asmibc', 'ibc', 'smc', 'pid')
+#: The laws that take the known odometry-to-command ``latency`` (gain caps, bound guard).
+LATENCY_LAWS = ('asmibc', 'ibc')
 #: Values of the ``domain`` parameter.
 DOMAIN_CHOICES = ('', 'ground', 'water')
 #: Gains that may be 0 (the PID's integral and derivative gains).
@@ -93,6 +97,11 @@ def gains_of(values: Dict[str, Any], law: str) -> Dict[str, float]:
     out = {name[len(prefix):]: value for name, value in values.items()
            if name.startswith(prefix)}
     out['bound_rate'] = values['bound_rate']
+    if family in LATENCY_LAWS:
+        out['latency'] = values['latency']
+    if law == 'asmibc':
+        # The discrete-time bound guard is the adaptive law's (the baselines stay the paper's).
+        out['bound_guard'] = values['bound_guard']
     return out
 
 
@@ -103,6 +112,11 @@ def common_specs(bound_rate_unit: str) -> List[common.ParamSpec]:
                       CONTROL_LAWS),
         common.positive('bound_rate', 2.0, 'Rate at which the effective bound follows a new '
                         'bound', unit=bound_rate_unit),
+        common.ParamSpec('bound_guard', True, 'ASMIBC: clamp a command whose one-period '
+                         'prediction would pass the bound (docs/delay.md, the bound guard)'),
+        common.ParamSpec('latency', 0.0, 'ASMIBC / IBC: known odometry-to-command delay beyond '
+                         'one period (gain caps and bound guard look this far ahead)',
+                         low=0.0, high=0.5, unit='s'),
         common.positive('input_timeout', 0.25, 'Odometry or setpoint older than this: zero '
                         'command, ERROR diagnostic', unit='s'),
         common.rate('watchdog_rate_hz', 10.0, 'Rate of the stale-input check (zero commands '
