@@ -240,9 +240,12 @@ def main(argv=None) -> int:
                                      description='Per-step and closed-loop timing.')
     parser.add_argument('--number', type=int, default=20000, help='calls per repeat')
     parser.add_argument('--repeat', type=int, default=5, help='repeats (the best is kept)')
+    parser.add_argument('--loop-repeat', type=int, default=3,
+                        help='closed-loop runs per setting (the best is kept; more on a busy '
+                        'machine)')
     parser.add_argument('--json', default=None, metavar='FILE', help='also write JSON here')
     args = parser.parse_args(argv)
-    fig = run(args.number, args.repeat)
+    fig = run(args.number, args.repeat, args.loop_repeat)
     print(report(fig))
     if args.json:
         with open(args.json, 'w', encoding='utf-8') as f:
