@@ -116,10 +116,10 @@ from typing import Optional
 from cdr_control.control.barrier import (ALPHA_FRACTION, ALPHA_MARGIN, CLIP_FRACTION,
                                          TAYLOR_RELATIVE, XI_MAX)
 from cdr_control.control.base import (check_gain, check_inputs, clamp_input, ControllerBase,
-                                      dt_error, DT_MAX, guard_command, GUARD_MAX, GUARD_RATE,
-                                      MARGIN_MAX, MARGIN_RATE, SOFT_STEP_GAIN,
-                                      SOFT_TARGET_FRACTION, STEP_ADAPT_GAIN, STEP_RATE_GAIN,
-                                      YawInterface)
+                                      dt_error, DT_MAX, guard_command, GUARD_LOWEST, GUARD_MAX,
+                                      GUARD_MAX_STEP, GUARD_NOISE_TIME, GUARD_RATE, MARGIN_MAX,
+                                      MARGIN_RATE, SOFT_STEP_GAIN, SOFT_TARGET_FRACTION,
+                                      STEP_ADAPT_GAIN, STEP_RATE_GAIN, YawInterface)
 
 _PI = math.pi
 _TWO_PI = 2.0 * math.pi
@@ -417,14 +417,41 @@ class SecondOrderASMIBC(ControllerBase):
         limdir = sat
         if self.bound_guard:
             # Discrete-time bound keeping (module docstring): the one-period prediction of
-            # x2 with the law's own model stays within the guard level.
-            f = GUARD_RATE * period
-            u, gdir = guard_command(self, x2, u, dt, self.latency, self.input_gain,
-                                    1.0 - (f if f < GUARD_MAX else GUARD_MAX),
-                                    nominal_accel + eta)
-            if gdir:
-                sat = 1 if u >= umax else (-1 if u <= -umax else 0)
-                limdir = sat if sat else gdir
+            # x2 with the law's own model stays within the guard level. Fast path, the same
+            # arithmetic as base.guard_command's common case (its state untouched unless
+            # taken): with a usable history and the prediction within the lowest level
+            # GUARD_LOWEST x_bar nothing can bind and only the history advances. Anything
+            # else goes through guard_command, from the start.
+            gain = self.input_gain
+            general = True
+            if self._g_ok and 0.0 < dt <= GUARD_MAX_STEP:
+                d = (x2 - self._g_x) / dt - gain * self._g_u
+                pe = x2 - self._g_p1
+                if pe > 1e150:
+                    pe = 1e150
+                elif pe < -1e150:
+                    pe = -1e150
+                w = dt / GUARD_NOISE_TIME
+                ms = self._g_ms
+                ms += (w if w < 1.0 else 1.0) * (pe * pe - ms)
+                hb = period * gain
+                pred = x2 + period * d + hb * u
+                if -GUARD_LOWEST * b <= pred <= GUARD_LOWEST * b and hb > 0.0:
+                    self._g_ms = ms
+                    self._g_on = False
+                    self._g_pred = pred
+                    self._g_p1 = x2 + dt * (d + gain * u)
+                    self._g_x = x2
+                    self._g_u = u
+                    general = False
+            if general:
+                f = GUARD_RATE * period
+                u, gdir = guard_command(self, x2, u, dt, self.latency, gain,
+                                        1.0 - (f if f < GUARD_MAX else GUARD_MAX),
+                                        nominal_accel + eta)
+                if gdir:
+                    sat = 1 if u >= umax else (-1 if u <= -umax else 0)
+                    limdir = sat if sat else gdir
         if limited and alpha_sat and (z2 > 0.0) != (alpha > 0.0):
             # Rate gains capped by the period, alpha1 saturated and the state still short of
             # it: for alpha_hold seconds z2 is taken as the transient of a large step, not
@@ -679,13 +706,38 @@ class SpeedASMIBC(ControllerBase):
             raise ArithmeticError('non-finite command: are the gains absurdly large?')
         limdir = sat
         if self.bound_guard:
-            g = GUARD_RATE * period
-            f, gdir = guard_command(self, speed, f, dt, self.latency, 1.0 / m,
-                                    1.0 - (g if g < GUARD_MAX else GUARD_MAX),
-                                    nominal_accel + eta)
-            if gdir:
-                sat = 1 if f >= fmax else (-1 if f <= -fmax else 0)
-                limdir = sat if sat else gdir
+            # Discrete-time bound keeping (base.guard_command); its common case inline
+            # (see SecondOrderASMIBC.update).
+            gain = 1.0 / m
+            general = True
+            if self._g_ok and 0.0 < dt <= GUARD_MAX_STEP:
+                d = (speed - self._g_x) / dt - gain * self._g_u
+                pe = speed - self._g_p1
+                if pe > 1e150:
+                    pe = 1e150
+                elif pe < -1e150:
+                    pe = -1e150
+                w = dt / GUARD_NOISE_TIME
+                ms = self._g_ms
+                ms += (w if w < 1.0 else 1.0) * (pe * pe - ms)
+                hb = period * gain
+                pred = speed + period * d + hb * f
+                if -GUARD_LOWEST * b <= pred <= GUARD_LOWEST * b and hb > 0.0:
+                    self._g_ms = ms
+                    self._g_on = False
+                    self._g_pred = pred
+                    self._g_p1 = speed + dt * (d + gain * f)
+                    self._g_x = speed
+                    self._g_u = f
+                    general = False
+            if general:
+                g = GUARD_RATE * period
+                f, gdir = guard_command(self, speed, f, dt, self.latency, gain,
+                                        1.0 - (g if g < GUARD_MAX else GUARD_MAX),
+                                        nominal_accel + eta)
+                if gdir:
+                    sat = 1 if f >= fmax else (-1 if f <= -fmax else 0)
+                    limdir = sat if sat else gdir
         if self.adaptive and not violated:
             d_eta = self.gamma * e * dt / inv_k
             if caps and self.gamma * period * period > STEP_ADAPT_GAIN * inv_k:

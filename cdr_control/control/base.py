@@ -32,6 +32,7 @@ described in ``cdr_control.control.asmibc``.
 """
 
 import math
+import types
 
 #: Largest accepted time step [s]; larger, negative or non-finite dt is refused.
 DT_MAX = 1.0e6
@@ -65,6 +66,8 @@ SOFT_STEP_GAIN = 0.5
 #: reaches; 100 Hz: 0.98; 40 Hz: 0.95) ...
 GUARD_RATE = 2.0
 GUARD_MAX = 0.1
+#: Within GUARD_LOWEST of the bound a prediction is below every level: the guard cannot bind.
+GUARD_LOWEST = 1.0 - GUARD_MAX
 #: ... and a state already beyond that level is asked to give back at least GUARD_RETURN of
 #: its excess per period (not all of it at once: a dead-beat correction behind an unknown
 #: delay would ring).
@@ -461,7 +464,7 @@ def guard_command(c, x: float, u: float, dt: float, latency: float, gain: float,
     b = c._bound
     pred = base + hb * u
     direction = 0
-    lowest = (1.0 - GUARD_MAX) * b
+    lowest = GUARD_LOWEST * b
     if not -lowest <= pred <= lowest:
         # Within the lowest possible level nothing can bind (the common, fast case).
         level = b - GUARD_SIGMAS * math.sqrt(c._g_ms * (dt + latency) / dt)
@@ -504,16 +507,45 @@ def guard_command(c, x: float, u: float, dt: float, latency: float, gain: float,
     return u, direction
 
 
+_SECOND_ORDER_ARGS = ('self', 'x1', 'x2', 'y_d', 'y_d_dot', 'dt', 'y_d_ddot', 'nominal_accel')
+_YAW_ARGS = ('self', 'yaw', 'yaw_rate', 'desired_yaw', 'desired_yaw_rate', 'dt',
+             'desired_yaw_accel', 'nominal_accel')
+
+
+def _renamed_update(law, qualname: str):
+    """Return the second-order function ``law`` with the yaw argument names (same code)."""
+    code = law.__code__
+    n = len(_YAW_ARGS)
+    if code.co_varnames[:n] != _SECOND_ORDER_ARGS or code.co_argcount != n:
+        raise TypeError(f'{law.__qualname__} does not take the second-order arguments')
+    code = code.replace(co_varnames=_YAW_ARGS + code.co_varnames[n:], co_name='update',
+                        co_qualname=qualname)
+    fn = types.FunctionType(code, law.__globals__, 'update', law.__defaults__,
+                            law.__closure__)
+    fn.__qualname__ = qualname
+    fn.__doc__ = YawInterface.update.__doc__
+    fn.__module__ = law.__module__
+    return fn
+
+
 class YawInterface:
     """
     The yaw-loop call signature over a second-order law (math.md 5.3).
 
     The yaw loop is the second-order channel with x1 = psi, x2 = r, g = 1/I and
     alpha1 = r_d = -k_psi e_psi + psi_d'. This mixin only renames the arguments of the
-    second-order law's ``step`` (the law itself is written once).
+    second-order law's ``step`` (the law itself is written once): ``update`` below
+    documents the signature; each subclass gets, as its ``update``, the second-order law's
+    own function under the yaw argument names (the same code object, renamed: no extra
+    call per step).
     """
 
     __slots__ = ()
+
+    def __init_subclass__(cls, **kwargs) -> None:
+        super().__init_subclass__(**kwargs)
+        if 'update' not in cls.__dict__:
+            cls.update = _renamed_update(cls.step, f'{cls.__qualname__}.update')
 
     def update(self, yaw: float, yaw_rate: float, desired_yaw: float,
                desired_yaw_rate: float, dt: float, desired_yaw_accel: float = 0.0,
