@@ -420,8 +420,9 @@ class SecondOrderASMIBC(ControllerBase):
             # x2 with the law's own model stays within the guard level. Fast path, the same
             # arithmetic as base.guard_command's common case (its state untouched unless
             # taken): with a usable history and the prediction within the lowest level
-            # GUARD_LOWEST x_bar nothing can bind and only the history advances. Anything
-            # else goes through guard_command, from the start.
+            # GUARD_LOWEST x_bar nothing can bind and only the history advances (the
+            # averaging weight dt / GUARD_NOISE_TIME is below 1 for dt <= GUARD_MAX_STEP).
+            # Anything else goes through guard_command, from the start.
             gain = self.input_gain
             general = True
             if self._g_ok and 0.0 < dt <= GUARD_MAX_STEP:
@@ -431,12 +432,12 @@ class SecondOrderASMIBC(ControllerBase):
                     pe = 1e150
                 elif pe < -1e150:
                     pe = -1e150
-                w = dt / GUARD_NOISE_TIME
                 ms = self._g_ms
-                ms += (w if w < 1.0 else 1.0) * (pe * pe - ms)
+                ms += dt / GUARD_NOISE_TIME * (pe * pe - ms)
                 hb = period * gain
                 pred = x2 + period * d + hb * u
-                if -GUARD_LOWEST * b <= pred <= GUARD_LOWEST * b and hb > 0.0:
+                lowest = GUARD_LOWEST * b
+                if -lowest <= pred <= lowest and hb > 0.0:
                     self._g_ms = ms
                     self._g_on = False
                     self._g_pred = pred
@@ -466,14 +467,15 @@ class SecondOrderASMIBC(ControllerBase):
         if self.adaptive and not hold:
             # eta_hat' = gamma z2 K (gamma K dt^2 <= STEP_ADAPT_GAIN per control period);
             # conditional integration against the saturation.
-            d_eta = self.gamma * z2 * dt / inv_k
-            if caps and self.gamma * period * period > STEP_ADAPT_GAIN * inv_k:
+            gamma = self.gamma
+            d_eta = gamma * z2 * dt / inv_k
+            if caps and gamma * period * period > STEP_ADAPT_GAIN * inv_k:
                 d_eta = STEP_ADAPT_GAIN / (period * period) * z2 * dt
             if limdir == 0 or (d_eta > 0.0) == (limdir > 0):
                 eta += d_eta
                 emax = self.eta_max
                 if emax is None:
-                    emax = self.input_gain * self.max_output
+                    emax = self.input_gain * umax
                 if eta > emax:
                     eta = emax
                 elif eta < -emax:
@@ -717,12 +719,12 @@ class SpeedASMIBC(ControllerBase):
                     pe = 1e150
                 elif pe < -1e150:
                     pe = -1e150
-                w = dt / GUARD_NOISE_TIME
                 ms = self._g_ms
-                ms += (w if w < 1.0 else 1.0) * (pe * pe - ms)
+                ms += dt / GUARD_NOISE_TIME * (pe * pe - ms)
                 hb = period * gain
                 pred = speed + period * d + hb * f
-                if -GUARD_LOWEST * b <= pred <= GUARD_LOWEST * b and hb > 0.0:
+                lowest = GUARD_LOWEST * b
+                if -lowest <= pred <= lowest and hb > 0.0:
                     self._g_ms = ms
                     self._g_on = False
                     self._g_pred = pred
@@ -739,14 +741,15 @@ class SpeedASMIBC(ControllerBase):
                     sat = 1 if f >= fmax else (-1 if f <= -fmax else 0)
                     limdir = sat if sat else gdir
         if self.adaptive and not violated:
-            d_eta = self.gamma * e * dt / inv_k
-            if caps and self.gamma * period * period > STEP_ADAPT_GAIN * inv_k:
+            gamma = self.gamma
+            d_eta = gamma * e * dt / inv_k
+            if caps and gamma * period * period > STEP_ADAPT_GAIN * inv_k:
                 d_eta = STEP_ADAPT_GAIN / (period * period) * e * dt
             if limdir == 0 or (d_eta > 0.0) == (limdir > 0):
                 eta += d_eta
                 emax = self.eta_max
                 if emax is None:
-                    emax = self.max_output / m
+                    emax = fmax / m
                 if eta > emax:
                     eta = emax
                 elif eta < -emax:

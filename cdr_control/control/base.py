@@ -85,6 +85,9 @@ GUARD_NOISE_TIME = 1.0
 GUARD_STAND_DOWN = 0.2
 #: A step longer than this [s] (a gap in the odometry) restarts the guard's history.
 GUARD_MAX_STEP = 0.2
+# The inline fast path of the guard (asmibc) relies on it: the averaging weight
+# dt / GUARD_NOISE_TIME of a step with history is below 1.
+assert GUARD_MAX_STEP < GUARD_NOISE_TIME
 
 
 def check_gain(name: str, value, rule: str = 'positive') -> float:
