@@ -7,10 +7,12 @@ period ahead with the controller's own model (x' = d + g u, d measured over the 
 period) stays within its level below the bound. These tests check it by hand on two steps,
 in the missions it was built for (FLOS at the nodes' 100 Hz, 1 ms plant: without it the
 water yaw rate rides over its bound), behind the 40 Hz / 40 ms MAVLink loop, that it is
-inactive (bit-identical outputs) in the paper's 1 kHz scenarios, and that its output is
-finite for any finite input sequence.
+inactive (bit-identical outputs) in the paper's 1 kHz scenarios, that its output is
+finite for any finite input sequence, and that the updates' inline fast path gives exactly
+what ``guard_command`` gives.
 """
 
+import copy
 import math
 
 from cdr_control.control import base
@@ -197,3 +199,72 @@ def test_property_guarded_output_is_finite_and_limited(steps, loop, latency):
         for key, val in c.diagnostics().items():
             if isinstance(val, float):
                 assert math.isfinite(val), key
+
+
+_GUARD_SLOTS = ('_g_x', '_g_u', '_g_ok', '_g_p1', '_g_on', '_g_count', '_g_pred', '_g_ms',
+                '_g_down')
+
+
+def _reference_guarded_step(c, args, x, gain):
+    """Return the command and guard state that ``guard_command`` gives after c's law."""
+    law = copy.copy(c)
+    law.bound_guard = False
+    u_law = law.update(*args)
+    ref = copy.copy(c)
+    ref._bound = law._bound
+    dt = args[-3]
+    f = GUARD_RATE * (dt + c.latency)
+    u, _ = base.guard_command(ref, x, u_law, dt, c.latency, gain,
+                              1.0 - (f if f < base.GUARD_MAX else base.GUARD_MAX),
+                              args[-1] + c._eta)
+    return u, ref
+
+
+@pytest.mark.parametrize('kind', ['speed', 'yaw'])
+@pytest.mark.parametrize('dt, latency', [(0.001, 0.0), (0.01, 0.0), (0.025, 0.03)])
+def test_inline_fast_path_equals_guard_command(kind, dt, latency):
+    # The updates run the guard's common case inline (a prediction within GUARD_LOWEST of
+    # the bound) and call guard_command for the rest: both must give exactly what
+    # guard_command gives on the law's own command, with the same guard state after it.
+    rng = np.random.default_rng(11 + int(1000 * dt))
+    if kind == 'speed':
+        c = make_speed_controller('asmibc', latency=latency)
+    else:
+        c = make_yaw_controller('asmibc', latency=latency)
+    taken = {'fast': 0, 'clamped': 0, 'stood_down': 0, 'general': 0}
+    x = 0.0
+    push = 0.0
+    for i in range(3000):
+        if i % 400 == 399:
+            c.set_bound(float(rng.choice([1.5, 2.5])))
+        if i % 150 == 0:
+            # A new set-point and a disturbance (pushing towards the bound or not).
+            target = float(rng.uniform(-1.2, 1.2))
+            push = float(rng.uniform(-10.0, 10.0))
+        step = float(rng.choice([dt] * 20 + [0.0, 0.3, 2.0 * dt]))
+        b = c.bound
+        if rng.random() < 0.002:
+            x = float(rng.uniform(-1.05, 1.05)) * b
+        if kind == 'speed':
+            args = (x, target * b, step, 0.0, 0.0)
+            gain = 1.0 / c.mass
+        else:
+            args = (0.0, x, 0.0, target * b, step, 0.0, 0.0)
+            gain = c.input_gain
+        lowest = base.GUARD_LOWEST * c.bound
+        had_history = c._g_ok and 0.0 < step <= base.GUARD_MAX_STEP
+        want, ref = _reference_guarded_step(c, args, x, gain)
+        count, down = c._g_count, c._g_down
+        got = c.update(*args)
+        assert got == want
+        # The channel: 0.95 of the modelled input gain, the push and a noise.
+        x += step * (0.95 * gain * got + push + float(rng.normal(0.0, 1.0)))
+        for name in _GUARD_SLOTS:
+            assert getattr(c, name) == getattr(ref, name), name
+        if had_history and abs(c._g_pred) <= lowest and c._g_count == count:
+            taken['fast'] += 1
+        else:
+            taken['general'] += 1
+        taken['clamped'] += c._g_count - count
+        taken['stood_down'] += c._g_down - down
+    assert min(taken.values()) > 0, taken
