@@ -425,7 +425,7 @@ class SecondOrderASMIBC(ControllerBase):
             # Anything else goes through guard_command, from the start.
             gain = self.input_gain
             general = True
-            if self._g_ok and 0.0 < dt <= GUARD_MAX_STEP:
+            if self._g_ok and dt > 0.0 and dt <= GUARD_MAX_STEP:
                 d = (x2 - self._g_x) / dt - gain * self._g_u
                 pe = x2 - self._g_p1
                 if pe > 1e150:
@@ -437,7 +437,7 @@ class SecondOrderASMIBC(ControllerBase):
                 hb = period * gain
                 pred = x2 + period * d + hb * u
                 lowest = GUARD_LOWEST * b
-                if -lowest <= pred <= lowest and hb > 0.0:
+                if pred <= lowest and pred >= -lowest and hb > 0.0:
                     self._g_ms = ms
                     self._g_on = False
                     self._g_pred = pred
@@ -712,7 +712,7 @@ class SpeedASMIBC(ControllerBase):
             # (see SecondOrderASMIBC.update).
             gain = 1.0 / m
             general = True
-            if self._g_ok and 0.0 < dt <= GUARD_MAX_STEP:
+            if self._g_ok and dt > 0.0 and dt <= GUARD_MAX_STEP:
                 d = (speed - self._g_x) / dt - gain * self._g_u
                 pe = speed - self._g_p1
                 if pe > 1e150:
@@ -724,7 +724,7 @@ class SpeedASMIBC(ControllerBase):
                 hb = period * gain
                 pred = speed + period * d + hb * f
                 lowest = GUARD_LOWEST * b
-                if -lowest <= pred <= lowest and hb > 0.0:
+                if pred <= lowest and pred >= -lowest and hb > 0.0:
                     self._g_ms = ms
                     self._g_on = False
                     self._g_pred = pred
