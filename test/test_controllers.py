@@ -834,3 +834,26 @@ def test_l1_inline_matches_barrier_module():
         want = -2.0 * z2 - z1 * inv_k + iblf_l1(z2, alpha, bound) * alpha_dot * inv_k
         got = c.update(z1, x2, 0.0, ydd, DT, yddd)
         assert got == pytest.approx(want, rel=1e-9, abs=1e-12)
+
+
+@pytest.mark.parametrize('law', CONTROL_LAWS)
+def test_yaw_update_is_the_second_order_law_under_the_yaw_names(law):
+    # The yaw update is the second-order law's own code with the contract's argument names
+    # (no wrapper call per step): same outputs as ``step`` on a twin, keywords accepted,
+    # the second-order names refused.
+    a = make_yaw_controller(law)
+    b = make_yaw_controller(law)
+    names = ('yaw', 'yaw_rate', 'desired_yaw', 'desired_yaw_rate', 'dt', 'desired_yaw_accel',
+             'nominal_accel')
+    assert type(a).update.__code__.co_varnames[1:8] == names
+    rng = np.random.default_rng(5)
+    for _ in range(300):
+        args = [float(v) for v in rng.normal(0.0, 1.5, 7)]
+        args[4] = 0.01
+        kw = dict(zip(names, args))
+        assert a.update(**kw) == b.step(*args)
+        assert a.diagnostics() == b.diagnostics()
+    with pytest.raises(TypeError):
+        a.update(x1=0.0, x2=0.0, y_d=0.0, y_d_dot=0.0, dt=0.01)
+    with pytest.raises(ValueError, match='x2'):
+        a.update(0.0, math.nan, 0.0, 0.0, 0.01)
