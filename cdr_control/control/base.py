@@ -32,7 +32,6 @@ described in ``cdr_control.control.asmibc``.
 """
 
 import math
-import types
 
 #: Largest accepted time step [s]; larger, negative or non-finite dt is refused.
 DT_MAX = 1.0e6
@@ -510,45 +509,16 @@ def guard_command(c, x: float, u: float, dt: float, latency: float, gain: float,
     return u, direction
 
 
-_SECOND_ORDER_ARGS = ('self', 'x1', 'x2', 'y_d', 'y_d_dot', 'dt', 'y_d_ddot', 'nominal_accel')
-_YAW_ARGS = ('self', 'yaw', 'yaw_rate', 'desired_yaw', 'desired_yaw_rate', 'dt',
-             'desired_yaw_accel', 'nominal_accel')
-
-
-def _renamed_update(law, qualname: str):
-    """Return the second-order function ``law`` with the yaw argument names (same code)."""
-    code = law.__code__
-    n = len(_YAW_ARGS)
-    if code.co_varnames[:n] != _SECOND_ORDER_ARGS or code.co_argcount != n:
-        raise TypeError(f'{law.__qualname__} does not take the second-order arguments')
-    code = code.replace(co_varnames=_YAW_ARGS + code.co_varnames[n:], co_name='update',
-                        co_qualname=qualname)
-    fn = types.FunctionType(code, law.__globals__, 'update', law.__defaults__,
-                            law.__closure__)
-    fn.__qualname__ = qualname
-    fn.__doc__ = YawInterface.update.__doc__
-    fn.__module__ = law.__module__
-    return fn
-
-
 class YawInterface:
     """
     The yaw-loop call signature over a second-order law (math.md 5.3).
 
     The yaw loop is the second-order channel with x1 = psi, x2 = r, g = 1/I and
     alpha1 = r_d = -k_psi e_psi + psi_d'. This mixin only renames the arguments of the
-    second-order law's ``step`` (the law itself is written once): ``update`` below
-    documents the signature; each subclass gets, as its ``update``, the second-order law's
-    own function under the yaw argument names (the same code object, renamed: no extra
-    call per step).
+    second-order law's ``step`` (the law itself is written once).
     """
 
     __slots__ = ()
-
-    def __init_subclass__(cls, **kwargs) -> None:
-        super().__init_subclass__(**kwargs)
-        if 'update' not in cls.__dict__:
-            cls.update = _renamed_update(cls.step, f'{cls.__qualname__}.update')
 
     def update(self, yaw: float, yaw_rate: float, desired_yaw: float,
                desired_yaw_rate: float, dt: float, desired_yaw_accel: float = 0.0,
