@@ -116,8 +116,8 @@ from typing import Optional
 from cdr_control.control.barrier import (ALPHA_FRACTION, ALPHA_MARGIN, CLIP_FRACTION,
                                          TAYLOR_RELATIVE, XI_MAX)
 from cdr_control.control.base import (check_gain, check_inputs, clamp_input, ControllerBase,
-                                      dt_error, DT_MAX, guard_command, GUARD_LOWEST, GUARD_MAX,
-                                      GUARD_MAX_STEP, GUARD_NOISE_TIME, GUARD_RATE, MARGIN_MAX,
+                                      dt_error, DT_MAX, guard_command, guard_fast_path, GUARD_MAX,
+                                      GUARD_RATE, MARGIN_MAX,
                                       MARGIN_RATE, SOFT_STEP_GAIN, SOFT_TARGET_FRACTION,
                                       STEP_ADAPT_GAIN, STEP_RATE_GAIN, YawInterface)
 
@@ -417,35 +417,10 @@ class SecondOrderASMIBC(ControllerBase):
         limdir = sat
         if self.bound_guard:
             # Discrete-time bound keeping (module docstring): the one-period prediction of
-            # x2 with the law's own model stays within the guard level. Fast path, the same
-            # arithmetic as base.guard_command's common case (its state untouched unless
-            # taken): with a usable history and the prediction within the lowest level
-            # GUARD_LOWEST x_bar nothing can bind and only the history advances (the
-            # averaging weight dt / GUARD_NOISE_TIME is below 1 for dt <= GUARD_MAX_STEP).
-            # Anything else goes through guard_command, from the start.
+            # x2 with the law's own model stays within the guard level (base.guard_fast_path
+            # for the common case where nothing can bind, base.guard_command for the rest).
             gain = self.input_gain
-            general = True
-            if self._g_ok and dt > 0.0 and dt <= GUARD_MAX_STEP:
-                d = (x2 - self._g_x) / dt - gain * self._g_u
-                pe = x2 - self._g_p1
-                if pe > 1e150:
-                    pe = 1e150
-                elif pe < -1e150:
-                    pe = -1e150
-                ms = self._g_ms
-                ms += dt / GUARD_NOISE_TIME * (pe * pe - ms)
-                hb = period * gain
-                pred = x2 + period * d + hb * u
-                lowest = GUARD_LOWEST * b
-                if pred <= lowest and pred >= -lowest and hb > 0.0:
-                    self._g_ms = ms
-                    self._g_on = False
-                    self._g_pred = pred
-                    self._g_p1 = x2 + dt * (d + gain * u)
-                    self._g_x = x2
-                    self._g_u = u
-                    general = False
-            if general:
+            if not guard_fast_path(self, x2, u, dt, period, gain, b):
                 f = GUARD_RATE * period
                 u, gdir = guard_command(self, x2, u, dt, self.latency, gain,
                                         1.0 - (f if f < GUARD_MAX else GUARD_MAX),
@@ -708,31 +683,9 @@ class SpeedASMIBC(ControllerBase):
             raise ArithmeticError('non-finite command: are the gains absurdly large?')
         limdir = sat
         if self.bound_guard:
-            # Discrete-time bound keeping (base.guard_command); its common case inline
-            # (see SecondOrderASMIBC.update).
+            # Discrete-time bound keeping (base.guard_fast_path, base.guard_command).
             gain = 1.0 / m
-            general = True
-            if self._g_ok and dt > 0.0 and dt <= GUARD_MAX_STEP:
-                d = (speed - self._g_x) / dt - gain * self._g_u
-                pe = speed - self._g_p1
-                if pe > 1e150:
-                    pe = 1e150
-                elif pe < -1e150:
-                    pe = -1e150
-                ms = self._g_ms
-                ms += dt / GUARD_NOISE_TIME * (pe * pe - ms)
-                hb = period * gain
-                pred = speed + period * d + hb * f
-                lowest = GUARD_LOWEST * b
-                if pred <= lowest and pred >= -lowest and hb > 0.0:
-                    self._g_ms = ms
-                    self._g_on = False
-                    self._g_pred = pred
-                    self._g_p1 = speed + dt * (d + gain * f)
-                    self._g_x = speed
-                    self._g_u = f
-                    general = False
-            if general:
+            if not guard_fast_path(self, speed, f, dt, period, gain, b):
                 g = GUARD_RATE * period
                 f, gdir = guard_command(self, speed, f, dt, self.latency, gain,
                                         1.0 - (g if g < GUARD_MAX else GUARD_MAX),

@@ -388,6 +388,64 @@ class ControllerBase:
         }
 
 
+def guard_fast_path(c, x: float, u: float, dt: float, period: float, gain: float,
+                    bound: float) -> bool:
+    """
+    Advance the bound guard's history and return True when nothing can bind.
+
+    The common case of :func:`guard_command`, with the same arithmetic in the same order: with
+    a usable history, 0 < dt <= ``GUARD_MAX_STEP`` (the averaging weight dt /
+    ``GUARD_NOISE_TIME`` is then below 1) and the prediction within the lowest guard level
+    ``GUARD_LOWEST`` x_bar, no level can bind, so only the history advances. Otherwise the
+    guard's state is left untouched and False is returned: call :func:`guard_command`.
+
+    Parameters
+    ----------
+    c : ControllerBase
+        The controller that owns the guard state.
+    x : float
+        The measured state.
+    u : float
+        The command after the law's saturation.
+    dt : float
+        The time step [s].
+    period : float
+        The prediction horizon T = dt + latency [s].
+    gain : float
+        g, the input gain of the law's model (1/m or 1/I).
+    bound : float
+        The effective bound x_bar.
+
+    Returns
+    -------
+    bool
+        True when the command stands as it is and the history has advanced.
+
+    """
+    if not (c._g_ok and dt > 0.0 and dt <= GUARD_MAX_STEP):
+        return False
+    d = (x - c._g_x) / dt - gain * c._g_u
+    pe = x - c._g_p1
+    if pe > 1e150:
+        pe = 1e150
+    elif pe < -1e150:
+        pe = -1e150
+    ms = c._g_ms
+    ms += dt / GUARD_NOISE_TIME * (pe * pe - ms)
+    hb = period * gain
+    pred = x + period * d + hb * u
+    lowest = GUARD_LOWEST * bound
+    if pred <= lowest and pred >= -lowest and hb > 0.0:
+        c._g_ms = ms
+        c._g_on = False
+        c._g_pred = pred
+        c._g_p1 = x + dt * (d + gain * u)
+        c._g_x = x
+        c._g_u = u
+        return True
+    return False
+
+
 def guard_command(c, x: float, u: float, dt: float, latency: float, gain: float,
                   fraction: float, prior: float) -> tuple:
     """
