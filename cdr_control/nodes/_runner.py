@@ -113,7 +113,11 @@ def run_node(factory: Callable[[], Node], args: Optional[List[str]] = None) -> i
     finally:
         if node is not None:
             node.destroy_node()
-        rclpy.try_shutdown()
+        try:
+            rclpy.try_shutdown()
+        except Exception:  # noqa: B902 - RCLError: rclpy's signal thread shut it down meanwhile
+            if rclpy.ok():
+                raise
     return code
 
 
